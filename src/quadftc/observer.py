@@ -1,0 +1,110 @@
+"""Nonlinear observer of Sec. 3.1, Eq. (17)-(18), and a Luenberger-form variant.
+
+Both observe the 12-state Euler model (Eq. 16). The input u is rebuilt from
+the rotor speed commands through the motor model of Eq. (15) and the input
+map of Eq. (14) with all rotors assumed healthy: the observer knows only what
+the controller commanded.
+
+Theorem 1 (literal): the diagonal gain of Eq. (18),
+    L_ii = ([f(x) + G(x)u - f(x_ob) - G(x_ob)u]_i / e_i) + eta,
+turns Eq. (17) into x_ob' = f(x) + G(x)u + eta (x - x_ob), which is what is
+integrated (same thing, without the 0/0 at e_i = 0).
+Luenberger: x_ob' = f(x_ob) + G(x_ob)u + L (x - x_ob) with constant L.
+With limits on, the observed state is kept inside Table 2 ("observes the
+states within the limitation as listed in Table 2").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import jit
+from .model import E_PSI, NE, euler_f_plus_gu, inputs_from_speeds
+from .params import P_KM, P_KM_DOWN, TABLE2, StateLimits
+from .sensors import wrap_angle
+
+O_KIND, O_ETA, O_GAIN, O_LIMITS = range(4)
+O_LIM0 = 4  # 12 Table 2 limits follow, Eq. (16) order
+N_OBSERVER = O_LIM0 + NE
+KINDS = {"theorem1": 0, "luenberger": 1}
+
+# Observer state slots: x_ob (12), modelled rotor speeds (4), last measurement (12),
+# motor-model decay factors over one tick (speeding up, slowing down).
+OS_X, OS_ROTOR, OS_Y, OS_DECAY = 0, 12, 16, 28
+N_OBS_STATE = 30
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """kind: 'theorem1' (Eq. 17-18) or 'luenberger'; eta [1/s] of Eq. (18);
+    gain [1/s] of the Luenberger form; limits: keep x_ob inside Table 2."""
+
+    kind: str = "theorem1"
+    eta: float = 10.0
+    gain: float = 10.0
+    limits: bool = True
+    table2: StateLimits = TABLE2
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"observer must be one of {sorted(KINDS)}, got {self.kind!r}")
+        if not self.eta > 0:
+            raise ValueError(f"observer eta must be > 0, got {self.eta!r}")
+        if not self.gain > 0:
+            raise ValueError(f"observer gain must be > 0, got {self.gain!r}")
+
+    def pack(self) -> np.ndarray:
+        head = np.array([KINDS[self.kind], self.eta, self.gain, float(self.limits)])
+        return np.concatenate([head, self.table2.as_state_vector()])
+
+
+@jit
+def observer_init(y, omega0, mp, dt, ost):
+    """Start the observer at the first measurement y with rotors at omega0 [rad/s]."""
+    ost[OS_DECAY] = np.exp(-mp[P_KM] * dt)
+    ost[OS_DECAY + 1] = np.exp(-mp[P_KM_DOWN] * dt)
+    for i in range(NE):
+        ost[OS_X + i] = y[i]
+        ost[OS_Y + i] = y[i]
+    for i in range(4):
+        ost[OS_ROTOR + i] = omega0[i]
+
+
+@jit
+def observer_step(ost, y_new, omega_cmd, mp, oc, dt, R, W, fa):
+    """Advance x_ob over one tick with the previous measurement and command.
+
+    ost: observer state (28); y_new: measurement at the end of the tick;
+    omega_cmd: clipped rotor speed commands of the tick [rad/s]; mp: model
+    parameters; fa: (12) scratch.
+    """
+    xo = ost[OS_X:OS_X + NE]
+    y = ost[OS_Y:OS_Y + NE]
+    rotor = ost[OS_ROTOR:OS_ROTOR + 4]
+    u1, u2, u3, u4, om = inputs_from_speeds(rotor, mp)  # Eq. (14), (9)
+    kind = int(oc[O_KIND])
+    if kind == 0:
+        # Eq. (17) with the gain of Eq. (18).
+        euler_f_plus_gu(y, u1, u2, u3, u4, om, mp, R, W, fa)
+        gain = oc[O_ETA]
+    else:
+        euler_f_plus_gu(xo, u1, u2, u3, u4, om, mp, R, W, fa)
+        gain = oc[O_GAIN]
+    for i in range(NE):
+        e = y[i] - xo[i]
+        if i == E_PSI:
+            e = wrap_angle(e)
+        xo[i] += dt * (fa[i] + gain * e)
+    xo[E_PSI] = wrap_angle(xo[E_PSI])
+    if oc[O_LIMITS] > 0.5:
+        for i in range(NE):
+            lim = oc[O_LIM0 + i]
+            xo[i] = min(lim, max(-lim, xo[i]))
+    # Motor model, Eq. (15), integrated exactly over the tick.
+    for i in range(4):
+        decay = ost[OS_DECAY] if omega_cmd[i] >= rotor[i] else ost[OS_DECAY + 1]
+        rotor[i] = omega_cmd[i] + (rotor[i] - omega_cmd[i]) * decay
+    for i in range(NE):
+        y[i] = y_new[i]
