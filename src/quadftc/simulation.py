@@ -241,6 +241,14 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
         else:
             mssc_control(y, pd, rotor_est, model, ctrl, cs, dt, R, W, wk, u)
             allocate(A, mode, u, model, omega_raw)
+        bad = False
+        for i in range(4):
+            bad = bad or not (np.isfinite(u[i]) and np.isfinite(omega_raw[i]))
+        if bad:  # a controller that returns NaN ends the run; it is never clipped away
+            mt[M_CRASH] = CRASH_NAN
+            mt[M_CRASH_T] = t
+            t_end = t
+            break
         at_limit = False
         for i in range(4):
             omega_cmd[i] = min(plant[P_OMEGA_MAX], max(plant[P_OMEGA_MIN], omega_raw[i]))

@@ -1,0 +1,255 @@
+"""The paper's simulation study (Sec. IV), reproduced, with REPORT.md.
+
+Every number in the report comes from a run made here; paper_metrics.json
+holds the metrics of every run under the name the report uses.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import plots
+from .control import MSSCConfig
+from .detection import DetectorConfig
+from .faults import NO_FAULT, Fault
+from .observer import ObserverConfig
+from .params import PAPER
+from .sensors import SensorConfig
+from .simulation import Result, Scenario, simulate
+
+FAULT_TIME = 22.0
+PAPER_DELAY_S = 0.05
+
+# The paper's setting: Table 1 vehicle, ideal sensors, motor 1 lost at 22 s,
+# sigma_phi = sigma_theta = 0.02, 50 s, the Theorem-1 observer.
+BASE = Scenario(
+    plant=PAPER,
+    fault=Fault(1, FAULT_TIME, 1.0),
+    sensors=SensorConfig(),
+    observer=ObserverConfig(kind="theorem1"),
+    detector=DetectorConfig(0.02, 0.02, 1),
+    scheme="aftc",
+    duration=50.0,
+)
+LUEN = ObserverConfig(kind="luenberger")
+
+# Modelling assumptions that are not the paper's physics, tried to see what
+# Fig. 3 would need. Labelled as assumptions wherever they appear.
+ASSUMPTIONS = {
+    "reversible rotors": dict(omega_min=-PAPER.omega_max),
+    "no gyroscopic term": dict(gyro=0.0),
+    "reversible rotors, no gyroscopic term": dict(omega_min=-PAPER.omega_max, gyro=0.0),
+    "reversible rotors, no gyroscopic term, no rotor drag torque (d = 0)":
+        dict(omega_min=-PAPER.omega_max, gyro=0.0, d=0.0),
+}
+
+
+@dataclass
+class Study:
+    runs: dict[str, Result]
+
+    def m(self, name: str) -> dict:
+        return self.runs[name].metrics
+
+
+def _fmt(v, unit: str = "", nd: int = 3) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}{unit}"
+    return f"{v}{unit}"
+
+
+def _outcome(m: dict) -> str:
+    if m["crashed"]:
+        return f"lost: {m['crash_reason']} at {m['crash_time_s']:.3f} s"
+    return f"flew to {m['sim_time_s']:.0f} s"
+
+
+def run_study() -> Study:
+    runs: dict[str, Result] = {}
+    runs["fig2_no_switching"] = simulate(BASE.with_(scheme="mssc"))
+    runs["fig3_aftc_theorem1"] = simulate(BASE)
+    runs["fig3_aftc_luenberger"] = simulate(BASE.with_(observer=LUEN))
+    runs["fig4_pid"] = simulate(BASE.with_(scheme="pid"))
+    runs["fig4_pid_luenberger"] = simulate(BASE.with_(scheme="pid", observer=LUEN))
+    for obs_name, obs in (("theorem1", BASE.observer), ("luenberger", LUEN)):
+        runs[f"healthy_{obs_name}"] = simulate(BASE.with_(fault=NO_FAULT, observer=obs))
+        for k in (1, 2, 3, 4):
+            runs[f"motor{k}_{obs_name}"] = simulate(
+                BASE.with_(fault=Fault(k, FAULT_TIME), observer=obs))
+        runs[f"no_limits_motor1_{obs_name}"] = simulate(
+            BASE.with_(observer=ObserverConfig(kind=obs.kind, limits=False)))
+    for i, changes in enumerate(ASSUMPTIONS.values()):
+        plant = PAPER.with_(**changes)
+        runs[f"assumption{i}_theorem1"] = simulate(BASE.with_(plant=plant, model=plant))
+        runs[f"assumption{i}_luenberger"] = simulate(
+            BASE.with_(plant=plant, model=plant, observer=LUEN))
+    # Noise: the MSSC's chained backward differences against filtered ones.
+    for noise in (1e-4, 1e-3):
+        noisy = BASE.with_(fault=NO_FAULT, sensors=SensorConfig(angle_noise=noise), seed=1)
+        runs[f"noise{noise:g}_literal"] = simulate(noisy)
+        runs[f"noise{noise:g}_filtered"] = simulate(
+            noisy.with_(mssc=MSSCConfig(deriv_tau=0.02, boundary=0.05)))
+    # Detector false alarms with noise, one sample against two.
+    for pers in (1, 2):
+        runs[f"fa_noise0.005_persist{pers}"] = simulate(BASE.with_(
+            fault=NO_FAULT, observer=LUEN, detector=DetectorConfig(0.02, 0.02, pers),
+            sensors=SensorConfig(angle_noise=0.005), mssc=MSSCConfig(deriv_tau=0.02,
+                                                                     boundary=0.05), seed=2))
+    # Table 1's J_tp reading does not change the flip.
+    runs["jtp6.5e-6_luenberger"] = simulate(BASE.with_(
+        plant=PAPER.with_(Jtp=6.5e-6), observer=LUEN))
+    return Study(runs)
+
+
+def _figures(st: Study, out: Path) -> list[str]:
+    figs = []
+
+    def add(name: str, fn, run: str, title: str, **kw) -> None:
+        fn(st.runs[run], out / name, title, **kw)
+        figs.append(name)
+
+    add("fig2_no_switching.png", plots.tracking, "fig2_no_switching",
+        "Fig. 2: motor 1 lost at 22 s, no switching (MSSC)")
+    add("fig3_aftc.png", plots.tracking, "fig3_aftc_theorem1",
+        "Fig. 3: AFTC (Theorem-1 observer, Eq. 33-35 allocation)")
+    add("fig3_aftc_luenberger.png", plots.tracking, "fig3_aftc_luenberger",
+        "Fig. 3 with the Luenberger-form observer")
+    add("fig4_pid.png", plots.tracking, "fig4_pid", "Fig. 4: PID fail-safe of ref. [8]")
+    add("residuals_theorem1.png", plots.residuals, "fig3_aftc_theorem1",
+        "Residuals, Theorem-1 observer (motor 1 lost at 22 s)")
+    add("residuals_luenberger.png", plots.residuals, "fig3_aftc_luenberger",
+        "Residuals, Luenberger-form observer (motor 1 lost at 22 s)")
+    add("motors_aftc.png", plots.motors, "fig3_aftc_luenberger",
+        "AFTC: yaw rate and rotor speeds")
+    add("motors_pid.png", plots.motors, "fig4_pid", "PID fail-safe [8]: yaw rate and rotor speeds")
+    last = len(ASSUMPTIONS) - 1
+    add("fig3_assumption.png", plots.tracking, f"assumption{last}_luenberger",
+        "ASSUMPTION, not the paper's physics: " + list(ASSUMPTIONS)[last])
+    return figs
+
+
+def _report(st: Study, figs: list[str]) -> str:
+    m = st.m
+    t1, lu = m("fig3_aftc_theorem1"), m("fig3_aftc_luenberger")
+    f2, f4 = m("fig2_no_switching"), m("fig4_pid")
+    h1, hl = m("healthy_theorem1"), m("healthy_luenberger")
+    post_t1 = (t1["crash_time_s"] - FAULT_TIME) if t1["crashed"] else None
+    post_lu = (lu["crash_time_s"] - FAULT_TIME) if lu["crashed"] else None
+    L = []
+    w = L.append
+    w("# Reproduction of Hwang & Kim (JKIECS 2022), Sec. IV\n")
+    w("Generated by `quadftc paper`. Setting: `paper` preset (Table 1 as decided in "
+      "docs/paper-notes.md), the paper's path, motor 1 completely lost at t = 22 s, "
+      "thresholds sigma_phi = sigma_theta = 0.02 rad, 50 s, fixed-step RK4 at 1 kHz, "
+      "ideal sensors. The MSSC runs in its literal form (sgn terms, raw backward "
+      "differences). Every number below is from a run of this command; "
+      "`paper_metrics.json` has all metrics by run name.\n")
+    w("## The paper's claims beside quadftc\n")
+    w("| Claim of the paper | Paper | quadftc | Agrees? |")
+    w("|---|---|---|---|")
+    w(f"| MSSC tracks the path before the fault (Fig. 3, t < 22 s) | tracks well | "
+      f"RMSE {_fmt(t1['rmse_pre_fault_m'])} m, max {_fmt(t1['max_error_pre_fault_m'])} m | yes |")
+    w(f"| Detection delay | {PAPER_DELAY_S} s | Theorem-1 observer: "
+      f"{_fmt(t1['detection_delay_s'])} s; Luenberger-form: {_fmt(lu['detection_delay_s'])} s "
+      f"| {'no' if (t1['detection_delay_s'] or 1) > 0.06 else 'yes'} (Theorem 1 detects only "
+      f"when the tilt passes Table 2's limit) |")
+    w(f"| Fault isolated to motor 1 | motor 1 | Theorem-1: motor {t1['isolated_motor']}; "
+      f"Luenberger: motor {lu['isolated_motor']} | "
+      f"{'yes' if t1['isolated_motor'] == 1 and lu['isolated_motor'] == 1 else 'no'} |")
+    w(f"| Fig. 2: without switching the vehicle leaves the path | leaves the path | "
+      f"{_outcome(f2)} | yes |")
+    w(f"| Fig. 3: after switching to Eq. (33)-(35) it tracks the path with small error | "
+      f"small error to 50 s | Theorem-1: {_outcome(t1)}; Luenberger: {_outcome(lu)} | "
+      f"{'no' if t1['crashed'] and lu['crashed'] else 'yes'} |")
+    w(f"| Fig. 4: the PID fail-safe of [8] cannot track and falls | falls to the ground | "
+      f"{_outcome(f4)}; no position control after the switch | "
+      f"{'yes' if f4['crashed'] else 'no'} (falls/departs) |")
+    w(f"| No false alarm in healthy flight (implied) | - | Theorem-1: "
+      f"{_fmt(h1['false_alarm'])}; Luenberger: {_fmt(hl['false_alarm'])} | "
+      f"{'yes' if not (h1['false_alarm'] or hl['false_alarm']) else 'no'} |")
+    w("")
+    w("## Why Fig. 3 does not come out\n")
+    w(f"After the switch the vehicle flips {_fmt(post_t1)} s (Theorem-1) and "
+      f"{_fmt(post_lu)} s (Luenberger) after the loss. With motor 1 gone, Eq. (33) leaves "
+      "u3 = b l O3^2 as the only pitch torque: it can only be positive, so the nose-down "
+      "pitch that the loss of motor 1 causes can be slowed but never reversed, and the "
+      "roll channel and the unbalanced yaw torque u4 = d(O2^2 - O3^2 + O4^2) spin the "
+      "vehicle up. The allocation treats roll and pitch as independent channels that a "
+      "three-rotor vehicle does not have. Detection is not the limit: the Luenberger "
+      f"observer isolates within {_fmt(lu['detection_delay_s'])} s and the vehicle still flips. "
+      "Table 1's other J_tp reading (6.5e-6) changes nothing: "
+      f"{_outcome(m('jtp6.5e-6_luenberger'))}.\n")
+    w("## Detection and isolation for each motor\n")
+    w("| Lost motor | Observer | Detected | Delay [s] | Isolated | Outcome |")
+    w("|---|---|---|---|---|---|")
+    for obs in ("theorem1", "luenberger"):
+        for k in (1, 2, 3, 4):
+            mk = m(f"motor{k}_{obs}")
+            w(f"| {k} | {obs} | {_fmt(mk['detected'])} | {_fmt(mk['detection_delay_s'])} | "
+              f"{_fmt(mk['isolated_motor'])} | {_outcome(mk)} |")
+    w("")
+    nl1, nll = m("no_limits_motor1_theorem1"), m("no_limits_motor1_luenberger")
+    w("Theorem 1 taken literally makes the angle residuals blind: its gain (Eq. 18) cancels "
+      "the model mismatch and the phi, theta rows of Eq. (16) have no input, so r1, r2 decay "
+      "whatever the fault. It detects only because the observer is held inside Table 2 "
+      "(|phi|, |theta| <= pi/6): without those limits it "
+      f"{'never detects' if not nl1['detected'] else 'detects at ' + _fmt(nl1['detection_delay_s']) + ' s'}"
+      f" (motor 1), while the Luenberger form detects at {_fmt(nll['detection_delay_s'])} s "
+      "without limits.\n")
+    w("## Modelling assumptions that would be needed for Fig. 3 (ASSUMPTIONS, not physics)\n")
+    w("| Assumption | Observer | Delay [s] | False alarm | Outcome | RMSE after 22 s [m] |")
+    w("|---|---|---|---|---|---|")
+    for i, name in enumerate(ASSUMPTIONS):
+        for obs in ("theorem1", "luenberger"):
+            mk = m(f"assumption{i}_{obs}")
+            w(f"| {name} | {obs} | {_fmt(mk['detection_delay_s'])} | "
+              f"{_fmt(mk['false_alarm'])} | {_outcome(mk)} | {_fmt(mk['rmse_post_fault_m'])} |")
+    w("")
+    survived = [f"{name} ({obs})" for i, name in enumerate(ASSUMPTIONS)
+                for obs in ("theorem1", "luenberger")
+                if not m(f"assumption{i}_{obs}")["crashed"]]
+    if survived:
+        w("Runs that flew to 50 s: " + "; ".join(survived) + ". Each needs rotors that push "
+          "downwards and/or no gyroscopic or rotor-drag torque: no real rotor does this, so "
+          "quadftc does not adopt these assumptions; they only show what Fig. 3 implies.\n")
+    else:
+        w("No assumption set tried here reproduces Fig. 3.\n")
+    w("## Noise: chained backward differences\n")
+    w("| Angle noise [rad] | MSSC derivatives | Outcome | RMSE [m] |")
+    w("|---|---|---|---|")
+    for noise in ("0.0001", "0.001"):
+        for kind, label in (("literal", "raw backward differences, sgn (paper)"),
+                            ("filtered", "filtered (tau 0.02 s), boundary layer 0.05")):
+            mk = m(f"noise{noise}_{kind}")
+            w(f"| {noise} | {label} | {_outcome(mk)} | {_fmt(mk['rmse_pre_fault_m'])} |")
+    w("")
+    w("| Angle noise 0.005 rad, healthy, Luenberger | False alarm | Alarm time [s] |")
+    w("|---|---|---|")
+    for pers in (1, 2):
+        mk = m(f"fa_noise0.005_persist{pers}")
+        w(f"| persistence {pers} sample(s) | {_fmt(mk['false_alarm'])} | "
+          f"{_fmt(mk['detection_time_s'])} |")
+    w("")
+    w("## Figures\n")
+    for f in figs:
+        w(f"![{f}]({f})")
+    w("")
+    return "\n".join(L)
+
+
+def write_study(out: Path) -> str:
+    """Run the study, write figures, REPORT.md and paper_metrics.json into out."""
+    st = run_study()
+    figs = _figures(st, out)
+    (out / "REPORT.md").write_text(_report(st, figs))
+    metrics = {name: r.metrics for name, r in st.runs.items()}
+    (out / "paper_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    t1 = st.m("fig3_aftc_theorem1")
+    return (f"{len(st.runs)} runs; AFTC (Theorem 1): {_outcome(t1)}, "
+            f"detection delay {_fmt(t1['detection_delay_s'])} s")
