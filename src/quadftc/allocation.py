@@ -68,7 +68,8 @@ def allocate(A, mode, u, mp, out):
     """
     reversible = mp[P_OMEGA_MIN] < 0.0
     for i in range(4):
-        s = A[mode, i, 0] * u[0] + A[mode, i, 1] * u[1] + A[mode, i, 2] * u[2] + A[mode, i, 3] * u[3]
+        s = (A[mode, i, 0] * u[0] + A[mode, i, 1] * u[1] + A[mode, i, 2] * u[2]
+             + A[mode, i, 3] * u[3])
         if s >= 0.0:
             out[i] = np.sqrt(s)
         elif reversible:

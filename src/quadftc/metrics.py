@@ -103,8 +103,8 @@ def metrics_dict(mt: np.ndarray, fault_motor: int, fault_time: float, duration: 
         "time_at_motor_limit_s": float(mt[M_SAT_TICKS] * dt) if post else None,
         "max_abs_yaw_rate_rad_s": float(mt[M_MAX_YAW]),
         "max_spin_rate_post_fault_rad_s": float(mt[M_MAX_SPIN_POST]) if post else None,
-        "steady_spin_rate_rad_s": float(mt[M_SPIN_SUM] / mt[M_SPIN_N]) if (full and mt[M_SPIN_N] > 0)
-        else None,
+        "steady_spin_rate_rad_s": float(mt[M_SPIN_SUM] / mt[M_SPIN_N])
+        if (full and mt[M_SPIN_N] > 0) else None,
         "sim_time_s": t_end,
         "wall_time_s": wall_time_s,
     }

@@ -64,6 +64,12 @@ def _fmt(v, unit: str = "", nd: int = 3) -> str:
     return f"{v}{unit}"
 
 
+def _detects(m: dict) -> str:
+    if not m["detected"]:
+        return "never detects"
+    return f"detects at {_fmt(m['detection_delay_s'])} s"
+
+
 def _outcome(m: dict) -> str:
     if m["crashed"]:
         return f"lost: {m['crash_reason']} at {m['crash_time_s']:.3f} s"
@@ -199,7 +205,7 @@ def _report(st: Study, figs: list[str]) -> str:
       "the model mismatch and the phi, theta rows of Eq. (16) have no input, so r1, r2 decay "
       "whatever the fault. It detects only because the observer is held inside Table 2 "
       "(|phi|, |theta| <= pi/6): without those limits it "
-      f"{'never detects' if not nl1['detected'] else 'detects at ' + _fmt(nl1['detection_delay_s']) + ' s'}"
+      f"{_detects(nl1)}"
       f" (motor 1), while the Luenberger form detects at {_fmt(nll['detection_delay_s'])} s "
       "without limits.\n")
     w("## Modelling assumptions that would be needed for Fig. 3 (ASSUMPTIONS, not physics)\n")

@@ -22,7 +22,8 @@ def _mark_events(ax, res: Result) -> None:
     if m["switch_time_s"] is not None:
         ax.axvline(m["switch_time_s"], color="tab:green", lw=0.8, ls=":", label="switch")
     if m["crash_time_s"] is not None:
-        ax.axvline(m["crash_time_s"], color="k", lw=0.8, ls="-.", label=f"crash ({m['crash_reason']})")
+        ax.axvline(m["crash_time_s"], color="k", lw=0.8, ls="-.",
+                   label=f"crash ({m['crash_reason']})")
 
 
 def tracking(res: Result, path: Path, title: str) -> None:

@@ -381,7 +381,7 @@ def simulate_batch(scenarios: list[Scenario], keep_logs: bool = False) -> list[R
     mts = np.zeros((n, N_METRICS))
     n_logged = np.zeros(n, dtype=np.int64)
     t0 = time.perf_counter()
-    run_batch(*stacked, logs, mts, n_logged)
+    run_batch(*stacked, logs, mts, n_logged)  # type: ignore[call-arg]
     wall = (time.perf_counter() - t0) / n
     out = []
     for i, s in enumerate(scenarios):
