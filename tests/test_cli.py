@@ -26,8 +26,7 @@ def test_run_writes_metrics_series_and_figures(tmp_path, capsys):
     assert m["fault_motor"] == 2 and m["isolated_motor"] == 2 and m["detected"]
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header == list(LOG_COLUMNS)
-    for f in ("tracking.png", "residuals.png", "motors.png", "thrust_direction.png",
-              "path3d.png", "scenario.json"):
+    for f in ("tracking.png", "residuals.png", "motors.png", "path3d.png", "scenario.json"):
         assert (out / f).stat().st_size > 0
     assert "quadftc run:" in capsys.readouterr().out
     assert not [p for p in tmp_path.iterdir() if "partial" in p.name]

@@ -12,7 +12,12 @@ import numpy as np  # noqa: E402
 
 from .simulation import Result  # noqa: E402
 
-DPI = 110
+DPI = 100
+
+
+def _layout(fig) -> None:
+    # Fixed margins: tight_layout costs a third of a figure's time.
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.09, top=0.9, hspace=0.35)
 
 
 def _mark_events(ax, res: Result) -> None:
@@ -45,7 +50,7 @@ def tracking(res: Result, path: Path, title: str) -> None:
     axes[-1].set_xlabel("time [s]")
     axes[-1].set_xlim(0, res.scenario.duration)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    _layout(fig)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -78,28 +83,31 @@ def residuals(res: Result, path: Path, title: str, window: float | None = 1.0) -
                 ax.set_ylim(-top, top)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    _layout(fig)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
 
 def motors(res: Result, path: Path, title: str) -> None:
-    """Yaw rate and the four rotor speeds."""
+    """Yaw (spin) rate, the four rotor speeds, and the thrust direction."""
     s = res.series
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     axes[0].plot(s["t_s"], s["r_rad_s"], "tab:blue", lw=1.2)
     axes[0].set_ylabel("yaw rate r [rad/s]")
-    _mark_events(axes[0], res)
-    axes[0].grid(alpha=0.3)
     for k in range(1, 5):
         axes[1].plot(s["t_s"], s[f"omega{k}_rad_s"], lw=1.0, label=f"motor {k}")
-    _mark_events(axes[1], res)
     axes[1].set_ylabel("rotor speed [rad/s]")
-    axes[1].set_xlabel("time [s]")
     axes[1].legend(fontsize=7, ncol=4, loc="lower left")
-    axes[1].grid(alpha=0.3)
+    for c in "xyz":
+        axes[2].plot(s["t_s"], s[f"thrust_dir_{c}"], lw=1.0, label=f"n_{c}")
+    axes[2].set_ylabel("thrust direction\n(body z in earth)")
+    axes[2].legend(fontsize=7, ncol=3, loc="lower left")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        _mark_events(ax, res)
+        ax.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    _layout(fig)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -121,28 +129,7 @@ def path3d(res: Result, path: Path, title: str) -> None:
     ax.set_zlabel("z [m]")
     ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-
-
-def thrust_direction(res: Result, path: Path, title: str) -> None:
-    """Body z axis (thrust direction) in earth axes, and the spin rate."""
-    s = res.series
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for c in "xyz":
-        axes[0].plot(s["t_s"], s[f"thrust_dir_{c}"], lw=1.0, label=f"n_{c}")
-    axes[0].set_ylabel("thrust direction (body z in earth)")
-    axes[0].legend(fontsize=7, ncol=3)
-    axes[0].grid(alpha=0.3)
-    _mark_events(axes[0], res)
-    axes[1].plot(s["t_s"], s["r_rad_s"], lw=1.2)
-    axes[1].set_ylabel("spin r [rad/s]")
-    axes[1].set_xlabel("time [s]")
-    axes[1].grid(alpha=0.3)
-    _mark_events(axes[1], res)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    _layout(fig)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -153,7 +140,6 @@ def run_figures(res: Result, out: Path, label: str) -> list[str]:
         "tracking.png": tracking,
         "residuals.png": residuals,
         "motors.png": motors,
-        "thrust_direction.png": thrust_direction,
         "path3d.png": path3d,
     }
     for name, fn in names.items():
