@@ -39,10 +39,9 @@ def test_observer_converges_in_hover(kind):
     observer_init(y, np.full(4, w), p, 1e-3, ost)
     ost[OS_X + E_PHI] += 0.1  # start wrong
     ost[OS_X + E_Z] += 0.2
-    R, W, fa = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(12)
     errs = []
     for _ in range(1000):
-        observer_step(ost, y, np.full(4, w), p, oc, 1e-3, R, W, fa)
+        observer_step(ost, y, np.full(4, w), p, oc, 1e-3)
         errs.append(np.abs(ost[OS_X:OS_X + 12] - y).max())
     assert errs[-1] < 1e-3 * 0.2
     assert errs[100] < errs[10] < errs[0]

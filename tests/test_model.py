@@ -143,12 +143,8 @@ def test_rk4_error_shrinks_16x_when_step_halves():
 
 
 def rk4_euler(xe, u, om, p, dt):
-    R, W = np.zeros((3, 3)), np.zeros((3, 3))
-
     def f(z):
-        out = np.zeros(12)
-        euler_f_plus_gu(z, *u, om, p, R, W, out)
-        return out
+        return np.array(euler_f_plus_gu(z, 0, *u, om, p))
 
     k1 = f(xe)
     k2 = f(xe + 0.5 * dt * k1)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .params import P_B, P_D, P_L, P_OMEGA_MIN
 
 
@@ -59,7 +59,7 @@ def allocation_tables(mp):
     return A
 
 
-@jit
+@jit_inline
 def allocate(A, mode, u, mp, out):
     """Rotor speed commands [rad/s] for inputs u under allocation mode.
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .allocation import allocate_pair
 from .model import (
     E_P,
@@ -57,6 +57,20 @@ CS_X1D = 7  # desired x1 of Eq. (24) (6)
 CS_X2D = 13  # desired x2 of Eq. (25) (6)
 CS_PID_I = 19  # PID integrators: x, y, z (3)
 N_CTRL_STATE = 22
+
+# MSSC scratch slots in wk (no array views in the hot loop: each costs refcounting).
+W_PD_DOT = 0
+W_VE = 3
+W_XI2D = 6
+W_XI2D_DOT = 9
+W_X1D = 12
+W_X1D_DOT = 18
+W_A = 24
+W_X2D_RAW = 30
+W_X2D = 36
+W_X2D_DOT = 42
+W_V2 = 48
+N_WORK = 64
 
 
 def max_b1_norm(phi_max: float = TABLE2.phi, theta_max: float = TABLE2.theta, n: int = 61) -> float:
@@ -182,9 +196,9 @@ def desired_rate(cs, k, value, tau, dt, first):
     return z, (z - prev) / dt
 
 
-@jit
+@jit_inline
 def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
-    """MSSC of Eq. (23)-(29); inputs written into u (4). wk: (54) scratch."""
+    """MSSC of Eq. (23)-(29); inputs written into u (4). wk: (N_WORK) scratch."""
     m, g = mp[P_M], mp[P_G]
     Ix, Iy, Iz, Jtp = mp[P_IX], mp[P_IY], mp[P_IZ], mp[P_JTP] * mp[P_GYRO]
     k1, k2, k3, k4 = cc[C_K1], cc[C_K2], cc[C_K3], cc[C_K4]
@@ -199,25 +213,21 @@ def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
     pos = (y[E_X], y[E_Y], y[E_Z])
 
     # Reference derivative by backward difference (raw: the path is noise-free).
-    pd_dot = wk[0:3]
     for i in range(3):
-        _, pd_dot[i] = desired_rate(cs, CS_PD + i, pd[i], 0.0, dt, first)
+        _, wk[W_PD_DOT + i] = desired_rate(cs, CS_PD + i, pd[i], 0.0, dt, first)
 
     # Eq. (26)-(27): translational surfaces, desired body velocity xi2d = R^-1 (...)
-    ve = wk[3:6]
     for i in range(3):
         s = pos[i] - pd[i]
-        ve[i] = pd_dot[i] - k3 * s - cc[C_RHO3] * switching(s, bl)
-    xi2d = wk[6:9]
-    xi2d_dot = wk[9:12]
+        wk[W_VE + i] = wk[W_PD_DOT + i] - k3 * s - cc[C_RHO3] * switching(s, bl)
     for i in range(3):
-        raw = R[0, i] * ve[0] + R[1, i] * ve[1] + R[2, i] * ve[2]  # R^-1 = R^T
-        xi2d[i], xi2d_dot[i] = desired_rate(cs, CS_XI2D + i, raw, tau, dt, first)
-    sx = uu - xi2d[0]
-    sy = vv - xi2d[1]
+        raw = R[0, i] * wk[W_VE + 0] + R[1, i] * wk[W_VE + 1] + R[2, i] * wk[W_VE + 2]  # R^-1 = R^T
+        wk[W_XI2D + i], wk[W_XI2D_DOT + i] = desired_rate(cs, CS_XI2D + i, raw, tau, dt, first)
+    sx = uu - wk[W_XI2D + 0]
+    sy = vv - wk[W_XI2D + 1]
     # Eq. (28): virtual inputs making s_xi2 converge; Eq. (27): ux = -S_theta, uy = C_theta S_phi.
-    ux = ((vv * rr - ww * qr) - xi2d_dot[0] + k4 * sx + cc[C_RHO4] * switching(sx, bl)) / g
-    uy = ((ww * pr - uu * rr) - xi2d_dot[1] + k4 * sy + cc[C_RHO4] * switching(sy, bl)) / g
+    ux = ((vv * rr - ww * qr) - wk[W_XI2D_DOT + 0] + k4 * sx + cc[C_RHO4] * switching(sx, bl)) / g
+    uy = ((ww * pr - uu * rr) - wk[W_XI2D_DOT + 1] + k4 * sy + cc[C_RHO4] * switching(sy, bl)) / g
     # Eq. (29): desired angles through asin (argument kept in asin's domain).
     theta_d = np.arcsin(min(1.0, max(-1.0, -ux)))
     phi_d = np.arcsin(min(1.0, max(-1.0, uy / np.cos(theta_d))))
@@ -225,27 +235,22 @@ def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
     # Eq. (24)-(25): x1 = (x, y, z, phi, theta, psi), x1d, x2d = B1^+ (x1d' - k1 s1 - rho1 sgn s1)
     x1 = (pos[0], pos[1], pos[2], phi, theta, psi)
     x1d_raw = (pd[0], pd[1], pd[2], phi_d, theta_d, 0.0)
-    x1d = wk[12:18]
-    x1d_dot = wk[18:24]
     for i in range(6):
         ti = tau if i >= 3 else 0.0
-        x1d[i], x1d_dot[i] = desired_rate(cs, CS_X1D + i, x1d_raw[i], ti, dt, first)
-    a = wk[24:30]
+        wk[W_X1D + i], wk[W_X1D_DOT + i] = desired_rate(cs, CS_X1D + i, x1d_raw[i], ti, dt, first)
     for i in range(6):
-        s1 = x1[i] - x1d[i]
+        s1 = x1[i] - wk[W_X1D + i]
         if i == 5:
             s1 = wrap_angle(s1)
-        a[i] = x1d_dot[i] - k1 * s1 - cc[C_RHO1] * switching(s1, bl)
-    x2d_raw = wk[30:36]
+        wk[W_A + i] = wk[W_X1D_DOT + i] - k1 * s1 - cc[C_RHO1] * switching(s1, bl)
     for i in range(3):  # B1 = diag(R, W): R^-1 = R^T, W^-1 from Eq. (13)
-        x2d_raw[i] = R[0, i] * a[0] + R[1, i] * a[1] + R[2, i] * a[2]
-    x2d_raw[3] = a[3] - st * a[5]
-    x2d_raw[4] = cf * a[4] + sf * ct * a[5]
-    x2d_raw[5] = -sf * a[4] + cf * ct * a[5]
-    x2d = wk[36:42]
-    x2d_dot = wk[42:48]
+        wk[W_X2D_RAW + i] = R[0, i] * wk[W_A + 0] + R[1, i] * wk[W_A + 1] + R[2, i] * wk[W_A + 2]
+    wk[W_X2D_RAW + 3] = wk[W_A + 3] - st * wk[W_A + 5]
+    wk[W_X2D_RAW + 4] = cf * wk[W_A + 4] + sf * ct * wk[W_A + 5]
+    wk[W_X2D_RAW + 5] = -sf * wk[W_A + 4] + cf * ct * wk[W_A + 5]
     for i in range(6):
-        x2d[i], x2d_dot[i] = desired_rate(cs, CS_X2D + i, x2d_raw[i], tau, dt, first)
+        wk[W_X2D + i], wk[W_X2D_DOT + i] = desired_rate(cs, CS_X2D + i, wk[W_X2D_RAW + i], tau,
+                                                        dt, first)
 
     # Eq. (23): f2 of the body-frame model (Eq. 8) without inputs.
     yaw_drag = mp[P_KR_LIN] * rr + mp[P_KR_QUAD] * rr * abs(rr)
@@ -254,19 +259,18 @@ def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
     f2q = (Iz - Ix) / Iy * pr * rr + Jtp / Iy * pr * om
     f2r = (Ix - Iy) / Iz * pr * qr - yaw_drag / Iz
     x2 = (uu, vv, ww, pr, qr, rr)
-    v2 = wk[48:54]
     for i in range(2, 6):
-        s2 = x2[i] - x2d[i]
-        v2[i] = x2d_dot[i] - k2 * s2 - cc[C_RHO2] * switching(s2, bl)
+        s2 = x2[i] - wk[W_X2D + i]
+        wk[W_V2 + i] = wk[W_X2D_DOT + i] - k2 * s2 - cc[C_RHO2] * switching(s2, bl)
     # Eq. (25): u = B2^+ (x2d' - f2 - k s2 - rho2 sgn s2); B2^+ picks rows w, p, q, r.
-    u[0] = m * (v2[2] - f2w)
-    u[1] = Ix * (v2[3] - f2p)
-    u[2] = Iy * (v2[4] - f2q)
-    u[3] = Iz * (v2[5] - f2r)
+    u[0] = m * (wk[W_V2 + 2] - f2w)
+    u[1] = Ix * (wk[W_V2 + 3] - f2p)
+    u[2] = Iy * (wk[W_V2 + 4] - f2q)
+    u[3] = Iz * (wk[W_V2 + 5] - f2r)
 
 
 @jit
-def pid_control(y, pd, mode, mp, cc, cs, dt, R, wk, omega_out, u):
+def pid_control(y, pd, mode, mp, cc, cs, dt, R, W, wk, omega_out, u):
     """PID of ref. [8]: cascaded position/attitude PID; after isolation of motor
     `mode` the fail-safe switches that motor and its opposite off and holds
     altitude and the one attitude angle the remaining pair can act on; position
@@ -277,30 +281,28 @@ def pid_control(y, pd, mode, mp, cc, cs, dt, R, wk, omega_out, u):
     first = cs[CS_INIT] < 0.5
     cs[CS_INIT] = 1.0
     phi, theta, psi = y[E_PHI], y[E_THETA], y[E_PSI]
-    sf, cf, st, ct = euler_matrices(phi, theta, psi, R, wk[6:15].reshape((3, 3)))
-    ve = wk[0:3]
+    sf, cf, st, ct = euler_matrices(phi, theta, psi, R, W)
     for i in range(3):
-        ve[i] = R[i, 0] * y[E_U] + R[i, 1] * y[E_V] + R[i, 2] * y[E_W]
+        wk[W_VE + i] = R[i, 0] * y[E_U] + R[i, 1] * y[E_V] + R[i, 2] * y[E_W]
     pos = (y[E_X], y[E_Y], y[E_Z])
-    acc = wk[3:6]
     for i in range(3):
         _, pdd = desired_rate(cs, CS_PD + i, pd[i], 0.0, dt, first)
         e = pd[i] - pos[i]
-        ed = pdd - ve[i]
+        ed = pdd - wk[W_VE + i]
         if i < 2:
             kp, kd, ki = cc[C_PID_KP_XY], cc[C_PID_KD_XY], cc[C_PID_KI_XY]
         else:
             kp, kd, ki = cc[C_PID_KP_Z], cc[C_PID_KD_Z], cc[C_PID_KI_Z]
         cs[CS_PID_I + i] = min(2.0, max(-2.0, cs[CS_PID_I + i] + dt * e))
-        acc[i] = kp * e + kd * ed + ki * cs[CS_PID_I + i]
+        wk[W_A + i] = kp * e + kd * ed + ki * cs[CS_PID_I + i]
     tilt = max(0.5, cf * ct)
-    u1 = m * (g + acc[2]) / tilt
+    u1 = m * (g + wk[W_A + 2]) / tilt
     kpa, kda = cc[C_PID_KP_ATT], cc[C_PID_KD_ATT]
     if mode == 0:
         lim = cc[C_PID_TILT]
         cp, sp = np.cos(psi), np.sin(psi)
-        theta_d = min(lim, max(-lim, (acc[0] * cp + acc[1] * sp) / g))
-        phi_d = min(lim, max(-lim, (acc[0] * sp - acc[1] * cp) / g))
+        theta_d = min(lim, max(-lim, (wk[W_A + 0] * cp + wk[W_A + 1] * sp) / g))
+        phi_d = min(lim, max(-lim, (wk[W_A + 0] * sp - wk[W_A + 1] * cp) / g))
         u[0] = u1
         u[1] = Ix * (kpa * (phi_d - phi) - kda * y[E_P])
         u[2] = Iy * (kpa * (theta_d - theta) - kda * y[E_Q])

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 
 D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED = range(4)
 N_DETECTOR = 4
@@ -62,7 +62,7 @@ def isolate(r1, r2, sp, st):
     return 0
 
 
-@jit
+@jit_inline
 def detector_step(ds, r1, r2, t, dc):
     """Update detector state ds with residuals r1, r2 [rad] at time t [s]."""
     if dc[D_ENABLED] < 0.5:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit_inline
 
 F_MOTOR, F_TIME, F_SEVERITY = range(3)
 N_FAULT = 3
@@ -43,7 +43,7 @@ class Fault:
 NO_FAULT = Fault(motor=0)
 
 
-@jit
+@jit_inline
 def effectiveness(fault, t, eff):
     """Rotor effectiveness at time t [s], written into eff (4)."""
     for i in range(4):

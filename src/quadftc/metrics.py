@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 
 (M_CRASH, M_CRASH_T, M_T_END, M_SSE_PRE, M_N_PRE, M_SSE_POST, M_N_POST, M_MAXERR_POST,
  M_MAX_YAW, M_DET, M_DET_T, M_ISO, M_SWITCH_T, M_SAT_TICKS, M_ALT_LOSS, M_SPIN_SUM,
@@ -31,7 +31,7 @@ def metrics_init(mt):
     mt[M_LAST_FAR_T] = -1.0
 
 
-@jit
+@jit_inline
 def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, fault_t, has_fault, at_limit, duration):
     """Accumulate one tick: err [m] position error, alt_deficit [m] = z_d - z,
     yaw_rate [rad/s] true body r, at_limit: a healthy rotor commanded at its limit."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .params import (
     P_B,
     P_D,
@@ -110,8 +110,13 @@ def inputs_from_thrusts(T, Q, l):
 @jit
 def inputs_from_speeds(omega, p):
     """Eq. (14), Eq. (9): (u1, u2, u3, u4, Omega_net) of four healthy rotors."""
+    return inputs_of(omega[0], omega[1], omega[2], omega[3], p)
+
+
+@jit
+def inputs_of(o1, o2, o3, o4, p):
+    """Eq. (14), Eq. (9) for rotor speeds o1..o4 [rad/s]."""
     b, d, l = p[P_B], p[P_D], p[P_L]
-    o1, o2, o3, o4 = omega[0], omega[1], omega[2], omega[3]
     s1, s2, s3, s4 = o1 * abs(o1), o2 * abs(o2), o3 * abs(o3), o4 * abs(o4)
     u1 = b * (s1 + s2 + s3 + s4)
     u2 = b * l * (s4 - s2)
@@ -136,7 +141,7 @@ def motor_rate(omega_i, omega_cmd_i, p):
     return p[P_KM] * e
 
 
-@jit
+@jit_inline
 def plant_deriv(x, omega_cmd, eff, p, dx):
     """Time derivative of the true plant state, written into dx.
 
@@ -187,7 +192,7 @@ def plant_deriv(x, omega_cmd, eff, p, dx):
         dx[13 + i] = motor_rate(x[13 + i], omega_cmd[i], p)  # Eq. (15)
 
 
-@jit
+@jit_inline
 def rk4_step(x, omega_cmd, eff, p, dt, k1, k2, k3, k4, xt):
     """One classical Runge-Kutta step of the plant in place; k1..k4, xt: (17) scratch."""
     n = NX
@@ -209,31 +214,40 @@ def rk4_step(x, omega_cmd, eff, p, dt, k1, k2, k3, k4, xt):
 
 
 @jit
-def euler_f_plus_gu(xe, u1, u2, u3, u4, om, p, R, W, out):
-    """Eq. (16): f(x) + G(x) u of the Euler-angle model, written into out.
+def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, p):
+    """Eq. (16): f(x) + G(x) u of the Euler-angle model, as a 12-tuple.
 
-    xe in the order (x,u,y,v,z,w,phi,p,theta,q,psi,r); om is the net rotor
+    xe[k0:k0+12] in the order (x,u,y,v,z,w,phi,p,theta,q,psi,r); om is the net rotor
     speed of Eq. (9) [rad/s]. Body yaw drag of the plant is included with the
     model parameters (zero in the paper preset, so Eq. (16) is exact there).
     """
     m, g = p[P_M], p[P_G]
     Ix, Iy, Iz, Jtp = p[P_IX], p[P_IY], p[P_IZ], p[P_JTP] * p[P_GYRO]
-    u, v, w = xe[E_U], xe[E_V], xe[E_W]
-    phi, pr, theta, qr, psi, rr = xe[E_PHI], xe[E_P], xe[E_THETA], xe[E_Q], xe[E_PSI], xe[E_R]
-    sf, cf, st, ct = euler_matrices(phi, theta, psi, R, W)
-    out[E_X] = R[0, 0] * u + R[0, 1] * v + R[0, 2] * w  # Eq. (10)
-    out[E_U] = (v * rr - w * qr) + g * st  # Eq. (8)
-    out[E_Y] = R[1, 0] * u + R[1, 1] * v + R[1, 2] * w
-    out[E_V] = (w * pr - u * rr) - g * ct * sf
-    out[E_Z] = R[2, 0] * u + R[2, 1] * v + R[2, 2] * w
-    out[E_W] = (u * qr - v * pr) - g * ct * cf + u1 / m
-    out[E_PHI] = W[0, 0] * pr + W[0, 1] * qr + W[0, 2] * rr  # Eq. (11), (13)
-    out[E_P] = ((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix
-    out[E_THETA] = W[1, 0] * pr + W[1, 1] * qr + W[1, 2] * rr
-    out[E_Q] = ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy
-    out[E_PSI] = W[2, 0] * pr + W[2, 1] * qr + W[2, 2] * rr
+    u, v, w = xe[k0 + E_U], xe[k0 + E_V], xe[k0 + E_W]
+    phi, pr, theta = xe[k0 + E_PHI], xe[k0 + E_P], xe[k0 + E_THETA]
+    qr, psi, rr = xe[k0 + E_Q], xe[k0 + E_PSI], xe[k0 + E_R]
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    tt = st / ct
+    # Eq. (10) with R of Eq. (12): position rates from body velocities.
+    xdot = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
+    ydot = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w
+    zdot = -st * u + sf * ct * v + cf * ct * w
+    # Eq. (8), translational.
+    udot = (v * rr - w * qr) + g * st
+    vdot = (w * pr - u * rr) - g * ct * sf
+    wdot = (u * qr - v * pr) - g * ct * cf + u1 / m
+    # Eq. (11) with W of Eq. (13).
+    phidot = pr + sf * tt * qr + cf * tt * rr
+    thetadot = cf * qr - sf * rr
+    psidot = (sf * qr + cf * rr) / ct
+    # Eq. (8), rotational, plus body yaw drag.
+    pdot = ((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix
+    qdot = ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy
     yaw_drag = p[P_KR_LIN] * rr + p[P_KR_QUAD] * rr * abs(rr)
-    out[E_R] = ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz
+    rdot = ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz
+    return (xdot, udot, ydot, vdot, zdot, wdot, phidot, pdot, thetadot, qdot, psidot, rdot)
 
 
 def hover_state(hover_speed: float) -> np.ndarray:

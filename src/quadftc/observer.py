@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
-from .model import E_PSI, NE, euler_f_plus_gu, inputs_from_speeds
+from ._jit import jit, jit_inline
+from .model import E_PSI, NE, euler_f_plus_gu, inputs_of
 from .params import P_KM, P_KM_DOWN, TABLE2, StateLimits
 from .sensors import wrap_angle
 
@@ -72,39 +72,38 @@ def observer_init(y, omega0, mp, dt, ost):
         ost[OS_ROTOR + i] = omega0[i]
 
 
-@jit
-def observer_step(ost, y_new, omega_cmd, mp, oc, dt, R, W, fa):
+@jit_inline
+def observer_step(ost, y_new, omega_cmd, mp, oc, dt):
     """Advance x_ob over one tick with the previous measurement and command.
 
-    ost: observer state (28); y_new: measurement at the end of the tick;
-    omega_cmd: clipped rotor speed commands of the tick [rad/s]; mp: model
-    parameters; fa: (12) scratch.
+    ost: observer state (N_OBS_STATE); y_new: measurement at the end of the
+    tick; omega_cmd: clipped rotor speed commands of the tick [rad/s]; mp:
+    model parameters; oc: packed ObserverConfig; dt [s].
     """
-    xo = ost[OS_X:OS_X + NE]
-    y = ost[OS_Y:OS_Y + NE]
-    rotor = ost[OS_ROTOR:OS_ROTOR + 4]
-    u1, u2, u3, u4, om = inputs_from_speeds(rotor, mp)  # Eq. (14), (9)
-    kind = int(oc[O_KIND])
-    if kind == 0:
-        # Eq. (17) with the gain of Eq. (18).
-        euler_f_plus_gu(y, u1, u2, u3, u4, om, mp, R, W, fa)
+    k = OS_ROTOR
+    u1, u2, u3, u4, om = inputs_of(ost[k], ost[k + 1], ost[k + 2], ost[k + 3], mp)  # Eq. (14), (9)
+    if int(oc[O_KIND]) == 0:
+        # Eq. (17) with the gain of Eq. (18): f and G at the measured state.
+        fa = euler_f_plus_gu(ost, OS_Y, u1, u2, u3, u4, om, mp)
         gain = oc[O_ETA]
     else:
-        euler_f_plus_gu(xo, u1, u2, u3, u4, om, mp, R, W, fa)
+        fa = euler_f_plus_gu(ost, OS_X, u1, u2, u3, u4, om, mp)
         gain = oc[O_GAIN]
+    limits = oc[O_LIMITS] > 0.5
     for i in range(NE):
-        e = y[i] - xo[i]
+        e = ost[OS_Y + i] - ost[OS_X + i]
         if i == E_PSI:
             e = wrap_angle(e)
-        xo[i] += dt * (fa[i] + gain * e)
-    xo[E_PSI] = wrap_angle(xo[E_PSI])
-    if oc[O_LIMITS] > 0.5:
-        for i in range(NE):
+        xi = ost[OS_X + i] + dt * (fa[i] + gain * e)
+        if i == E_PSI:
+            xi = wrap_angle(xi)
+        if limits:
             lim = oc[O_LIM0 + i]
-            xo[i] = min(lim, max(-lim, xo[i]))
+            xi = min(lim, max(-lim, xi))
+        ost[OS_X + i] = xi
+        ost[OS_Y + i] = y_new[i]
     # Motor model, Eq. (15), integrated exactly over the tick.
     for i in range(4):
-        decay = ost[OS_DECAY] if omega_cmd[i] >= rotor[i] else ost[OS_DECAY + 1]
-        rotor[i] = omega_cmd[i] + (rotor[i] - omega_cmd[i]) * decay
-    for i in range(NE):
-        y[i] = y_new[i]
+        k = OS_ROTOR + i
+        decay = ost[OS_DECAY] if omega_cmd[i] >= ost[k] else ost[OS_DECAY + 1]
+        ost[k] = omega_cmd[i] + (ost[k] - omega_cmd[i]) * decay

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .model import (
     E_P,
     E_PHI,
@@ -66,7 +66,7 @@ def wrap_angle(a):
     return a - 2.0 * np.pi * np.floor((a + np.pi) / (2.0 * np.pi))
 
 
-@jit
+@jit_inline
 def true_euler_state(x, R, out):
     """Noise-free Euler state (Eq. 16 order) of the plant state x."""
     rotation_matrix(x[6], x[7], x[8], x[9], R)
@@ -86,7 +86,7 @@ def true_euler_state(x, R, out):
     out[E_R] = x[12]
 
 
-@jit
+@jit_inline
 def measure(x, sc, R, out):
     """Sensed Euler state of plant state x with the noise of config sc."""
     true_euler_state(x, R, out)

@@ -19,6 +19,7 @@ from ._jit import jit, jit_parallel
 from .allocation import allocate, allocation_tables
 from .control import (
     N_CTRL_STATE,
+    N_WORK,
     MSSCConfig,
     PIDConfig,
     mssc_control,
@@ -201,9 +202,9 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
     k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
-    fa = np.zeros(NE)
-    wk = np.zeros(64)
+    wk = np.zeros(N_WORK)
     u = np.zeros(4)
+    rotor_est = np.zeros(4)
     omega_raw = np.zeros(4)
     omega_cmd = np.zeros(4)
     eff = np.ones(4)
@@ -230,9 +231,10 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
 
         # Controller for this tick, allocator, motors' range clip.
         pd = (xd, yd, zd)
-        rotor_est = ost[OS_ROTOR:OS_ROTOR + 4]
+        for i in range(4):  # the observer's rotor-speed estimate, passed on by the loop
+            rotor_est[i] = ost[OS_ROTOR + i]
         if scheme == 2:
-            pid_control(y, pd, mode, model, ctrl, cs, dt, R, wk, omega_raw, u)
+            pid_control(y, pd, mode, model, ctrl, cs, dt, R, W, wk, omega_raw, u)
             if mode == 0:
                 allocate(A, 0, u, model, omega_raw)
             else:
@@ -287,7 +289,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
             break
 
         measure(x, sens, R, y)
-        observer_step(ost, y, omega_cmd, model, obs, dt, R, W, fa)
+        observer_step(ost, y, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
         detector_step(ds, r1, r2, t + dt, det)
