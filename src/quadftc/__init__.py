@@ -8,12 +8,13 @@ from .observer import ObserverConfig
 from .params import PAPER, PHYSICAL, PRESETS, TABLE2, QuadParams, StateLimits
 from .sensors import SensorConfig
 from .simulation import LOG_COLUMNS, Result, Scenario, simulate, simulate_batch
+from .spinning import SpinConfig, spinning_equilibrium
 
 __version__ = "0.1.0"
 
 __all__ = [
     "LOG_COLUMNS", "NO_FAULT", "PAPER", "PHYSICAL", "PRESETS", "TABLE2",
     "DetectorConfig", "Fault", "MSSCConfig", "ObserverConfig", "PIDConfig", "QuadParams",
-    "Result", "Scenario", "SensorConfig", "StateLimits", "simulate", "simulate_batch",
+    "Result", "Scenario", "SensorConfig", "SpinConfig", "spinning_equilibrium", "StateLimits", "simulate", "simulate_batch",
     "__version__",
 ]

@@ -58,6 +58,7 @@ from .observer import N_OBS_STATE, OS_ROTOR, OS_X, ObserverConfig, observer_init
 from .params import P_OMEGA_MAX, P_OMEGA_MIN, PAPER, QuadParams
 from .reference import PATHS, reference
 from .sensors import SensorConfig, measure
+from .spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
 from .supervision import N_SUP_STATE, SCHEMES, SS_SWITCH_T, supervisor_step
 
 R_DT, R_DURATION, R_SEED, R_LOG_EVERY, R_PATH, R_HOVER = range(6)
@@ -96,6 +97,7 @@ class Scenario:
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     mssc: MSSCConfig = field(default_factory=MSSCConfig)
     pid: PIDConfig = field(default_factory=PIDConfig)
+    spin: SpinConfig = field(default_factory=SpinConfig)
     scheme: str = "aftc"
     switch_delay: float = 0.0
     path: str = "paper"
@@ -146,7 +148,7 @@ class Scenario:
         return Packed(
             self.plant.pack(), model.pack(), self.fault.pack(), self.sensors.pack(),
             self.observer.pack(), self.detector.pack(), pack_control(self.mssc, self.pid),
-            sup, run,
+            pack_spin(model, self.spin) if self.scheme == "spin" else np.zeros(N_SPIN), sup, run,
         )
 
 
@@ -160,6 +162,7 @@ class Packed(NamedTuple):
     observer: np.ndarray
     detector: np.ndarray
     control: np.ndarray
+    spin: np.ndarray
     supervisor: np.ndarray
     run: np.ndarray
 
@@ -182,7 +185,7 @@ def _crash_code(x):
 
 
 @jit
-def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
+def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt):
     """One run; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows logged."""
     dt, duration = run[R_DT], run[R_DURATION]
     n_steps = int(round(duration / dt))
@@ -199,6 +202,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
     ds = np.zeros(N_DET_STATE)
     ss = np.zeros(N_SUP_STATE)
     cs = np.zeros(N_CTRL_STATE)
+    sst = np.zeros(N_SPIN_STATE)
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
     k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
@@ -233,7 +237,11 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
         pd = (xd, yd, zd)
         for i in range(4):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        if scheme == 2:
+        if scheme == 3 and mode > 0:
+            spin_control(y, pd, mode, rotor_est, model, spin, sst, dt, R, omega_raw)
+            u1, u2, u3, u4, _ = inputs_from_speeds(omega_raw, model)
+            u[0], u[1], u[2], u[3] = u1, u2, u3, u4
+        elif scheme == 2:
             pid_control(y, pd, mode, model, ctrl, cs, dt, R, W, wk, omega_raw, u)
             if mode == 0:
                 allocate(A, 0, u, model, omega_raw)
@@ -304,11 +312,11 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, sup, run, log, mt):
 
 
 @jit_parallel
-def run_batch(plant, model, fault, sens, obs, det, ctrl, sup, run, logs, mts, n_logged):
+def run_batch(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, logs, mts, n_logged):
     """Many runs in parallel over cores; row i of every input is run i."""
     for i in prange(plant.shape[0]):
         n_logged[i] = run_core(plant[i], model[i], fault[i], sens[i], obs[i], det[i], ctrl[i],
-                               sup[i], run[i], logs[i], mts[i])
+                               spin[i], sup[i], run[i], logs[i], mts[i])
 
 
 @dataclass(frozen=True)
@@ -377,8 +385,8 @@ def simulate_batch(scenarios: list[Scenario], keep_logs: bool = False) -> list[R
         nrow = max(rows.pop(), 1)
     else:
         nrow = 1
-        stacked[8] = stacked[8].copy()
-        stacked[8][:, R_LOG_EVERY] = 0.0
+        stacked[-1] = stacked[-1].copy()
+        stacked[-1][:, R_LOG_EVERY] = 0.0
     logs = np.zeros((n, nrow, N_LOG))
     mts = np.zeros((n, N_METRICS))
     n_logged = np.zeros(n, dtype=np.int64)

@@ -2,7 +2,8 @@
 
 Schemes: 'mssc' (nominal MSSC, never switches: Fig. 2), 'aftc' (MSSC, then
 the fault-tolerant allocation of Eq. 33-35 for the isolated motor: Fig. 3),
-'pid' (PID of ref. [8], then its two-rotor fail-safe: Fig. 4).
+'pid' (PID of ref. [8], then its two-rotor fail-safe: Fig. 4), 'spin' (MSSC,
+then the spinning two-rotor controller of quadftc.spinning).
 Mode 0 = nominal; mode k = motor k taken as lost. The switch latches and may
 be delayed by switch_delay [s] after isolation.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 from ._jit import jit
 
-SCHEMES = {"mssc": 0, "aftc": 1, "pid": 2}
+SCHEMES = {"mssc": 0, "aftc": 1, "pid": 2, "spin": 3}
 U_SCHEME, U_DELAY = range(2)
 N_SUPERVISOR = 2
 SS_MODE, SS_PENDING, SS_PENDING_T, SS_SWITCH_T = range(4)
