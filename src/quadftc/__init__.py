@@ -15,6 +15,7 @@ __version__ = "0.1.0"
 __all__ = [
     "LOG_COLUMNS", "NO_FAULT", "PAPER", "PHYSICAL", "PRESETS", "TABLE2",
     "DetectorConfig", "Fault", "MSSCConfig", "ObserverConfig", "PIDConfig", "QuadParams",
-    "Result", "Scenario", "SensorConfig", "SpinConfig", "spinning_equilibrium", "StateLimits", "simulate", "simulate_batch",
+    "Result", "Scenario", "SensorConfig", "SpinConfig", "StateLimits", "simulate",
+    "simulate_batch", "spinning_equilibrium",
     "__version__",
 ]

@@ -70,9 +70,14 @@ def _parser() -> _Parser:
     r = sub.add_parser("run", help="simulate one flight and write metrics, time series, figures")
     r.add_argument("--preset", choices=["paper", "physical"], default="paper",
                    help="vehicle parameters (default: paper)")
-    r.add_argument("--controller", choices=["aftc", "mssc", "pid"], default="aftc",
-                   help="aftc: MSSC + FDI + Eq. 33-35; mssc: never switches; pid: ref. [8]")
-    r.add_argument("--observer", choices=["theorem1", "luenberger"], default="theorem1")
+    r.add_argument("--controller", choices=["aftc", "mssc", "pid", "spin"], default="aftc",
+                   help="aftc: MSSC + FDI + Eq. 33-35; mssc: never switches; pid: ref. [8]; "
+                        "spin: MSSC, then the spinning two-rotor controller")
+    r.add_argument("--observer", choices=["theorem1", "luenberger"], default=None,
+                   help="default: theorem1 (the paper); luenberger with --controller spin")
+    r.add_argument("--observer-limits", choices=["table2", "none"], default=None,
+                   help="clip the observed state to Table 2 (default: table2; none with "
+                        "--controller spin)")
     r.add_argument("--fault-motor", choices=["none", "1", "2", "3", "4"], default="1")
     r.add_argument("--fault-time", type=_number("fault time [s]", 0.0), default=22.0)
     r.add_argument("--fault-severity", type=_number("fault severity", 0.0, hi=1.0), default=1.0,
@@ -85,13 +90,16 @@ def _parser() -> _Parser:
                    default=2000.0, help="sensed body rates are clipped to +-this [deg/s]")
     r.add_argument("--threshold", type=_number("threshold [rad]", 0.0, lo_open=True),
                    default=0.02, help="sigma_phi = sigma_theta [rad]")
-    r.add_argument("--persistence", type=_integer("persistence", 1), default=1,
-                   help="consecutive samples beyond the threshold before a fault is declared")
+    r.add_argument("--persistence", type=_integer("persistence", 1), default=None,
+                   help="consecutive samples beyond the threshold before a fault is declared "
+                        "(default: 1, the paper; 2 with --controller spin)")
     r.add_argument("--switch-delay", type=_number("switch delay [s]", 0.0), default=0.0)
-    r.add_argument("--deriv-tau", type=_number("derivative filter tau [s]", 0.0), default=0.0,
-                   help="0 = the paper's raw backward differences; >0 = filtered")
-    r.add_argument("--boundary", type=_number("boundary layer", 0.0), default=0.0,
-                   help="0 = the paper's sgn(s); >0 = sat(s/boundary)")
+    r.add_argument("--deriv-tau", type=_number("derivative filter tau [s]", 0.0), default=None,
+                   help="MSSC: 0 = the paper's raw backward differences, >0 = filtered "
+                        "(default: 0; 0.02 with --controller spin)")
+    r.add_argument("--boundary", type=_number("boundary layer", 0.0), default=None,
+                   help="MSSC: 0 = the paper's sgn(s), >0 = sat(s/boundary) "
+                        "(default: 0; 0.05 with --controller spin)")
     r.add_argument("--path", choices=["paper", "hover"], default="paper")
     r.add_argument("--seed", type=_integer("seed", 0, 2**32 - 1), default=0)
     r.add_argument("--no-figures", action="store_true", help="write metrics and series only")
@@ -141,9 +149,16 @@ def _scenario_from_args(a: argparse.Namespace):
     from .faults import Fault
     from .observer import ObserverConfig
     from .params import PRESETS
+    from .scenarios import ROBUST_MSSC
     from .sensors import SensorConfig
     from .simulation import Scenario
 
+    spin = a.controller == "spin"
+    observer = a.observer or ("luenberger" if spin else "theorem1")
+    limits = (a.observer_limits or ("none" if spin else "table2")) == "table2"
+    persistence = a.persistence or (2 if spin else 1)
+    tau = a.deriv_tau if a.deriv_tau is not None else (ROBUST_MSSC.deriv_tau if spin else 0.0)
+    bl = a.boundary if a.boundary is not None else (ROBUST_MSSC.boundary if spin else 0.0)
     motor = 0 if a.fault_motor == "none" else int(a.fault_motor)
     if motor and not a.fault_time < a.duration:
         raise InputError(
@@ -154,9 +169,9 @@ def _scenario_from_args(a: argparse.Namespace):
             fault=Fault(motor, a.fault_time, a.fault_severity),
             sensors=SensorConfig(angle_noise=a.noise, rate_noise=a.rate_noise,
                                  gyro_range_deg_s=a.gyro_range),
-            observer=ObserverConfig(kind=a.observer),
-            detector=DetectorConfig(a.threshold, a.threshold, a.persistence),
-            mssc=MSSCConfig(boundary=a.boundary, deriv_tau=a.deriv_tau),
+            observer=ObserverConfig(kind=observer, limits=limits),
+            detector=DetectorConfig(a.threshold, a.threshold, persistence),
+            mssc=MSSCConfig(boundary=bl, deriv_tau=tau),
             scheme=a.controller,
             switch_delay=a.switch_delay,
             path=a.path,
@@ -187,7 +202,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         if not a.no_figures:
             from .plots import run_figures
 
-            label = (f"{a.controller}, {a.observer} observer, {a.preset} preset, "
+            label = (f"{a.controller}, {scn.observer.kind} observer, {a.preset} preset, "
                      f"fault: motor {a.fault_motor} at {a.fault_time:g} s")
             run_figures(res, stage, label)
         _publish(stage, out)

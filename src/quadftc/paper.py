@@ -15,24 +15,13 @@ from .control import MSSCConfig
 from .detection import DetectorConfig
 from .faults import NO_FAULT, Fault
 from .observer import ObserverConfig
-from .params import PAPER
+from .params import PAPER, PHYSICAL
+from .scenarios import FAULT_TIME, PAPER_STUDY, PHYSICAL_STUDY
 from .sensors import SensorConfig
-from .simulation import Result, Scenario, simulate
+from .simulation import Result, simulate
 
-FAULT_TIME = 22.0
 PAPER_DELAY_S = 0.05
-
-# The paper's setting: Table 1 vehicle, ideal sensors, motor 1 lost at 22 s,
-# sigma_phi = sigma_theta = 0.02, 50 s, the Theorem-1 observer.
-BASE = Scenario(
-    plant=PAPER,
-    fault=Fault(1, FAULT_TIME, 1.0),
-    sensors=SensorConfig(),
-    observer=ObserverConfig(kind="theorem1"),
-    detector=DetectorConfig(0.02, 0.02, 1),
-    scheme="aftc",
-    duration=50.0,
-)
+BASE = PAPER_STUDY
 LUEN = ObserverConfig(kind="luenberger")
 
 # Modelling assumptions that are not the paper's physics, tried to see what
@@ -110,7 +99,116 @@ def run_study() -> Study:
     # Table 1's J_tp reading does not change the flip.
     runs["jtp6.5e-6_luenberger"] = simulate(BASE.with_(
         plant=PAPER.with_(Jtp=6.5e-6), observer=LUEN))
+    run_ftc_study(runs)
     return Study(runs)
+
+
+CONTROLLERS = {
+    "aftc": "paper's MSSC + Eq. (33)-(35) allocation",
+    "pid": "PID fail-safe of [8]",
+    "spin": "quadftc spinning two-rotor controller",
+}
+FAULT_TIMES = (12.0, 18.0, 22.0, 30.0, 38.0, 45.0)
+JTP_READINGS = {"6.5e-5 (Table 1, first reading)": 6.5e-5,
+                "2.0e-5 (`physical` preset)": PHYSICAL.Jtp,
+                "6.5e-6 (Table 1, second reading)": 6.5e-6}
+
+
+def run_ftc_study(runs: dict[str, Result]) -> None:
+    """Fault tolerance in the physical setting: every controller, every motor, and
+    the spinning controller over fault times, J_tp readings, a late switch, partial loss."""
+    ps = PHYSICAL_STUDY
+    for ctrl in CONTROLLERS:
+        for k in (1, 2, 3, 4):
+            runs[f"ftc_{ctrl}_motor{k}"] = simulate(
+                ps.with_(scheme=ctrl, fault=Fault(k, FAULT_TIME)))
+    for k in (1, 2, 3, 4):
+        for t in FAULT_TIMES:
+            runs[f"spin_motor{k}_t{t:g}"] = simulate(ps.with_(fault=Fault(k, t)))
+        runs[f"spin_motor{k}_delay50ms"] = simulate(ps.with_(fault=Fault(k, FAULT_TIME),
+                                                             switch_delay=0.05))
+        for i, jtp in enumerate(JTP_READINGS.values()):
+            plant = PHYSICAL.with_(Jtp=jtp)
+            runs[f"spin_motor{k}_jtp{i}"] = simulate(
+                ps.with_(plant=plant, fault=Fault(k, FAULT_TIME)))
+        runs[f"spin_motor{k}_partial0.5"] = simulate(ps.with_(fault=Fault(k, FAULT_TIME, 0.5)))
+    runs["spin_healthy"] = simulate(ps.with_(fault=NO_FAULT))
+
+
+def _ftc_report(st: Study) -> list[str]:
+    m = st.m
+    L: list[str] = []
+    w = L.append
+    w("## Beyond the paper: a controller that keeps the vehicle on its path\n")
+    w("Setting (physically faithful): `physical` preset (measured Hummingbird values, body yaw "
+      "drag, J_tp = 2.0e-5 kg m^2), attitude noise 0.002 rad, rate noise 0.01 rad/s, sensed "
+      "rates clipped at +-2000 deg/s, the Luenberger-form observer with sigma = 0.02 held for "
+      "2 samples in the loop (the paper's residuals and isolation rules), MSSC with filtered "
+      "derivatives before the fault, motor lost at 22 s on the paper's path. The spinning "
+      "controller switches the opposite rotor off and flies on the remaining pair "
+      "(docs/spinning-flight.md).\n")
+    w("| Controller | Lost motor | Survived | Detection delay [s] | Isolated | RMSE 22-50 s [m] "
+      "| Max error [m] | Steady spin [rad/s] | Outcome |")
+    w("|---|---|---|---|---|---|---|---|---|")
+    for ctrl, label in CONTROLLERS.items():
+        for k in (1, 2, 3, 4):
+            mk = m(f"ftc_{ctrl}_motor{k}")
+            w(f"| {label} | {k} | {_fmt(not mk['crashed'])} | {_fmt(mk['detection_delay_s'])} | "
+              f"{_fmt(mk['isolated_motor'])} | {_fmt(mk['rmse_post_fault_m'])} | "
+              f"{_fmt(mk['max_error_post_fault_m'])} | {_fmt(mk['steady_spin_rate_rad_s'], nd=1)} "
+              f"| {_outcome(mk)} |")
+    w("")
+    w("### Spinning controller: fault times along the path\n")
+    w("| Lost motor | " + " | ".join(f"{t:g} s" for t in FAULT_TIMES) + " |")
+    w("|---|" + "---|" * len(FAULT_TIMES))
+    survived = 0
+    for k in (1, 2, 3, 4):
+        cells = []
+        for t in FAULT_TIMES:
+            mk = m(f"spin_motor{k}_t{t:g}")
+            survived += not mk["crashed"]
+            cells.append("lost" if mk["crashed"] else
+                         f"ok, RMSE {_fmt(mk['rmse_post_fault_m'], nd=2)}, "
+                         f"max {_fmt(mk['max_error_post_fault_m'], nd=2)}")
+        w(f"| {k} | " + " | ".join(cells) + " |")
+    w(f"\nSurvived {survived} of {4 * len(FAULT_TIMES)} (RMSE and max error in m, from the "
+      "fault to 50 s).\n")
+    w("### Spinning controller, motor lost at 22 s: against the targets\n")
+    w("| Lost motor | RMSE [m] (<= 0.1) | Max error [m] (<= 0.5) | Altitude loss [m] (<= 0.1) "
+      "| Back within 0.1 m [s] (<= 3) | Steady error [m] (<= 0.01) | Steady spin [rad/s] "
+      "(20-30) | At motor limit [s] (<= 0.3) | Survives +50 ms switch delay |")
+    w("|---|---|---|---|---|---|---|---|---|")
+    for k in (1, 2, 3, 4):
+        mk = m(f"spin_motor{k}_t22")
+        md = m(f"spin_motor{k}_delay50ms")
+        w(f"| {k} | {_fmt(mk['rmse_post_fault_m'])} | {_fmt(mk['max_error_post_fault_m'])} | "
+          f"{_fmt(mk['altitude_loss_m'])} | {_fmt(mk['recovery_time_s'], nd=2)} | "
+          f"{_fmt(mk['steady_error_m'], nd=4)} | {_fmt(mk['steady_spin_rate_rad_s'], nd=1)} | "
+          f"{_fmt(mk['time_at_motor_limit_s'])} | {_fmt(not md['crashed'])} "
+          f"(max error {_fmt(md['max_error_post_fault_m'])}) |")
+    w("")
+    w("### J_tp sets the size of the transient (spinning controller, motor lost at 22 s)\n")
+    w("| J_tp [kg m^2] | Survived (of 4 motors) | Worst RMSE [m] | Worst max error [m] | "
+      "Worst altitude loss [m] |")
+    w("|---|---|---|---|---|")
+    for i, name in enumerate(JTP_READINGS):
+        ms = [m(f"spin_motor{k}_jtp{i}") for k in (1, 2, 3, 4)]
+        w(f"| {name} | {sum(not x['crashed'] for x in ms)} | "
+          f"{_fmt(max(x['rmse_post_fault_m'] or 0 for x in ms))} | "
+          f"{_fmt(max(x['max_error_post_fault_m'] or 0 for x in ms))} | "
+          f"{_fmt(max(x['altitude_loss_m'] or 0 for x in ms))} |")
+    w("")
+    w("### Partial loss (severity 0.5) at 22 s\n")
+    w("| Lost motor | Detected | Switched to two-rotor mode | RMSE [m] | Outcome |")
+    w("|---|---|---|---|---|")
+    for k in (1, 2, 3, 4):
+        mk = m(f"spin_motor{k}_partial0.5")
+        w(f"| {k} | {_fmt(mk['detected'])} | {_fmt(mk['switch_time_s'] is not None)} | "
+          f"{_fmt(mk['rmse_post_fault_m'])} | {_outcome(mk)} |")
+    h = m("spin_healthy")
+    w(f"\nHealthy flight in this setting: false alarm {_fmt(h['false_alarm'])}, RMSE "
+      f"{_fmt(h['rmse_pre_fault_m'])} m.\n")
+    return L
 
 
 def _figures(st: Study, out: Path) -> list[str]:
@@ -134,6 +232,14 @@ def _figures(st: Study, out: Path) -> list[str]:
     add("motors_aftc.png", plots.motors, "fig3_aftc_luenberger",
         "AFTC: yaw rate and rotor speeds")
     add("motors_pid.png", plots.motors, "fig4_pid", "PID fail-safe [8]: yaw rate and rotor speeds")
+    add("spin_tracking.png", plots.tracking, "spin_motor1_t22",
+        "Spinning controller, physical preset: motor 1 lost at 22 s")
+    add("spin_thrust_direction.png", plots.motors, "spin_motor1_t22",
+        "Spinning controller: spin rate, rotor speeds, thrust direction")
+    add("spin_path3d.png", plots.path3d, "spin_motor1_t22",
+        "Spinning controller: 3-D path, motor 1 lost at 22 s")
+    add("spin_residuals.png", plots.residuals, "spin_motor1_t22",
+        "Physical setting: residuals with noise (Luenberger, 2 samples)")
     last = len(ASSUMPTIONS) - 1
     add("fig3_assumption.png", plots.tracking, f"assumption{last}_luenberger",
         "ASSUMPTION, not the paper's physics: " + list(ASSUMPTIONS)[last])
@@ -242,6 +348,7 @@ def _report(st: Study, figs: list[str]) -> str:
         w(f"| persistence {pers} sample(s) | {_fmt(mk['false_alarm'])} | "
           f"{_fmt(mk['detection_time_s'])} |")
     w("")
+    L.extend(_ftc_report(st))
     w("## Figures\n")
     for f in figs:
         w(f"![{f}]({f})")

@@ -1,0 +1,44 @@
+"""Named scenario settings shared by the CLI and the reports."""
+
+from __future__ import annotations
+
+from .control import MSSCConfig
+from .detection import DetectorConfig
+from .faults import Fault
+from .observer import ObserverConfig
+from .params import PAPER, PHYSICAL
+from .sensors import SensorConfig
+from .simulation import Scenario
+
+FAULT_TIME = 22.0
+
+# The paper's Sec. IV: Table 1 vehicle, ideal sensors, Theorem-1 observer with the
+# Table 2 limits, sigma = 0.02 on one sample, literal MSSC, motor 1 lost at 22 s.
+PAPER_STUDY = Scenario(
+    plant=PAPER,
+    fault=Fault(1, FAULT_TIME, 1.0),
+    sensors=SensorConfig(),
+    observer=ObserverConfig(kind="theorem1"),
+    detector=DetectorConfig(0.02, 0.02, 1),
+    scheme="aftc",
+    duration=50.0,
+)
+
+# Robust MSSC for sensed (noisy) states: filtered derivatives and a boundary layer.
+ROBUST_MSSC = MSSCConfig(deriv_tau=0.02, boundary=0.05)
+
+# Physically faithful setting of the fault-tolerance study: measured Hummingbird
+# values with yaw drag, attitude noise 0.002 rad, rate noise 0.01 rad/s, gyro
+# clipped at +-2000 deg/s, Luenberger observer (no Table 2 clip: it raises false
+# alarms at the path's corner) with sigma = 0.02 held for 2 samples.
+PHYSICAL_STUDY = Scenario(
+    plant=PHYSICAL,
+    fault=Fault(1, FAULT_TIME, 1.0),
+    sensors=SensorConfig(angle_noise=0.002, rate_noise=0.01, gyro_range_deg_s=2000.0),
+    observer=ObserverConfig(kind="luenberger", limits=False),
+    detector=DetectorConfig(0.02, 0.02, 2),
+    mssc=ROBUST_MSSC,
+    scheme="spin",
+    duration=50.0,
+    seed=1,
+)
