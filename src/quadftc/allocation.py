@@ -37,9 +37,10 @@ def allocation_tables(mp):
     """A[mode] with O^2 = A[mode] u: mode 0 nominal, mode k = motor k lost.
 
     For mode k, row k-1 and column 3 (u4) are zero: Eq. (34)-(35) for motor k.
+    A[5] is left for a re-weighted nominal table (see reweight).
     """
     M = input_matrix(mp)
-    A = np.zeros((5, 4, 4))
+    A = np.zeros((6, 4, 4))
     A[0] = np.linalg.pinv(M)  # = inv(M) when d > 0; d = 0 leaves yaw unactuated
     for k in range(4):
         keep = np.zeros(3, dtype=np.int64)
@@ -57,6 +58,15 @@ def allocation_tables(mp):
             for c in range(3):
                 A[k + 1, keep[r], c] = Finv[r, c]
     return A
+
+
+@jit
+def reweight(A, k, effectiveness, mp):
+    """A[5] = inverse of Eq. (14) with rotor k's column scaled by its effectiveness."""
+    M = input_matrix(mp)
+    for r in range(4):
+        M[r, k - 1] *= effectiveness
+    A[5] = np.linalg.pinv(M)
 
 
 @jit_inline

@@ -8,6 +8,11 @@ rule). Isolation (Sec. 3.1):
     motor 3: r2 < -sigma_theta and |r1| < |r2|
     motor 4: r1 < -sigma_phi   and |r2| < |r1|
 Detection and isolation latch.
+
+Beyond the paper (fault estimation): the lost fraction of each rotor's thrust is
+estimated all the time from the innovation of the body-rate model (what the
+commanded inputs do not explain), low-pass filtered over est_tau; at isolation
+the estimate of the isolated rotor tells a partial loss from a complete one.
 """
 
 from __future__ import annotations
@@ -17,22 +22,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit, jit_inline
+from .params import P_B, P_IX, P_IY, P_L
 
-D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED = range(4)
-N_DETECTOR = 4
-# Detector state: consecutive count, detected (0/1), detection time, isolated motor (0 none).
-DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR = range(4)
-N_DET_STATE = 4
+D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU = range(5)
+N_DETECTOR = 5
+# Detector state: consecutive count, detected (0/1), detection time, isolated motor
+# (0 none), lost-thrust estimates of rotors 1-4, estimate of the isolated rotor at
+# isolation.
+DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY = 0, 1, 2, 3, 4, 8
+N_DET_STATE = 9
 
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    """Thresholds [rad] on r1 and r2, and persistence [samples]."""
+    """Thresholds [rad] on r1 and r2, persistence [samples], and the time constant
+    est_tau [s] of the lost-thrust estimate."""
 
     sigma_phi: float = 0.02
     sigma_theta: float = 0.02
     persistence: int = 1
     enabled: bool = True
+    est_tau: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("sigma_phi", "sigma_theta"):
@@ -41,10 +51,13 @@ class DetectorConfig:
                 raise ValueError(f"threshold {name} must be > 0 rad, got {v!r}")
         if int(self.persistence) != self.persistence or self.persistence < 1:
             raise ValueError(f"persistence must be an integer >= 1, got {self.persistence!r}")
+        if not (np.isfinite(self.est_tau) and self.est_tau > 0):
+            raise ValueError(f"est_tau must be > 0 s, got {self.est_tau!r}")
 
     def pack(self) -> np.ndarray:
         return np.array(
-            [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled)]
+            [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
+             self.est_tau]
         )
 
 
@@ -60,6 +73,32 @@ def isolate(r1, r2, sp, st):
     if r1 < -sp and abs(r2) < abs(r1):
         return 4
     return 0
+
+
+@jit
+def estimate_loss(ds, innov, rotor, mp, dc, dt):
+    """Update the lost-thrust fractions of rotors 1-4 from the rate innovation.
+
+    innov: measured minus modelled (p', q', r') [rad/s^2]; rotor: modelled rotor
+    speeds [rad/s]. Losing a fraction s of rotor k's thrust T_k adds to Eq. (14):
+    motor 1: +l s T1 to u3, motor 2: +l s T2 to u2, motor 3: -l s T3 to u3,
+    motor 4: -l s T4 to u2.
+    """
+    l, b = mp[P_L], mp[P_B]
+    a = dt / (dc[D_EST_TAU] + dt)
+    for k in range(4):
+        thrust = b * rotor[k] * abs(rotor[k])
+        if thrust <= 1e-9:
+            continue
+        if k == 0:
+            s = mp[P_IY] * innov[1] / (l * thrust)
+        elif k == 1:
+            s = mp[P_IX] * innov[0] / (l * thrust)
+        elif k == 2:
+            s = -mp[P_IY] * innov[1] / (l * thrust)
+        else:
+            s = -mp[P_IX] * innov[0] / (l * thrust)
+        ds[DS_EST + k] += a * (s - ds[DS_EST + k])
 
 
 @jit_inline
@@ -78,4 +117,7 @@ def detector_step(ds, r1, r2, t, dc):
         else:
             ds[DS_COUNT] = 0.0
     if ds[DS_DETECTED] > 0.5 and ds[DS_MOTOR] < 0.5 and outside:
-        ds[DS_MOTOR] = float(isolate(r1, r2, sp, st))
+        k = isolate(r1, r2, sp, st)
+        ds[DS_MOTOR] = float(k)
+        if k > 0:
+            ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k - 1]))

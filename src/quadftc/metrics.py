@@ -10,8 +10,9 @@ from ._jit import jit, jit_inline
 
 (M_CRASH, M_CRASH_T, M_T_END, M_SSE_PRE, M_N_PRE, M_SSE_POST, M_N_POST, M_MAXERR_POST,
  M_MAX_YAW, M_DET, M_DET_T, M_ISO, M_SWITCH_T, M_SAT_TICKS, M_ALT_LOSS, M_SPIN_SUM,
- M_SPIN_N, M_LAST_FAR_T, M_STEADY_MAX, M_STEADY_N, M_MAXERR_PRE, M_MAX_SPIN_POST) = range(22)
-N_METRICS = 22
+ M_SPIN_N, M_LAST_FAR_T, M_STEADY_MAX, M_STEADY_N, M_MAXERR_PRE, M_MAX_SPIN_POST,
+ M_MODE, M_SEVERITY) = range(24)
+N_METRICS = 24
 
 CRASH_REASONS = (None, "flip", "ground", "diverged", "nan")
 CRASH_FLIP, CRASH_GROUND, CRASH_DIVERGED, CRASH_NAN = 1, 2, 3, 4
@@ -59,6 +60,14 @@ def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, fault_t, has_fault, at
         mt[M_SPIN_N] += 1.0
 
 
+def _mode_name(mode: int) -> str | None:
+    if mode == 0:
+        return None
+    if mode <= 4:
+        return f"motor {mode} lost"
+    return f"motor {mode - 4} partly lost (re-weighted allocation)"
+
+
 def _num(v: float) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
 
@@ -88,6 +97,8 @@ def metrics_dict(mt: np.ndarray, fault_motor: int, fault_time: float, duration: 
         "isolation_correct": (int(mt[M_ISO]) == fault_motor) if (has_fault and detected) else None,
         "false_alarm": false_alarm,
         "switch_time_s": float(mt[M_SWITCH_T]) if mt[M_SWITCH_T] >= 0 else None,
+        "mode_after_switch": _mode_name(int(mt[M_MODE])),
+        "estimated_loss": float(mt[M_SEVERITY]) if mt[M_SEVERITY] >= 0 else None,
         "crashed": crashed,
         "crash_time_s": float(mt[M_CRASH_T]) if crashed else None,
         "crash_reason": CRASH_REASONS[int(mt[M_CRASH])],

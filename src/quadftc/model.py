@@ -250,6 +250,17 @@ def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, p):
     return (xdot, udot, ydot, vdot, zdot, wdot, phidot, pdot, thetadot, qdot, psidot, rdot)
 
 
+@jit
+def rate_model(xe, k0, u2, u3, u4, om, p):
+    """Rate rows of Eq. (8) (with body yaw drag): (p', q', r') [rad/s^2] at xe[k0:]."""
+    Ix, Iy, Iz, Jtp = p[P_IX], p[P_IY], p[P_IZ], p[P_JTP] * p[P_GYRO]
+    pr, qr, rr = xe[k0 + E_P], xe[k0 + E_Q], xe[k0 + E_R]
+    yaw_drag = p[P_KR_LIN] * rr + p[P_KR_QUAD] * rr * abs(rr)
+    return (((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix,
+            ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy,
+            ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz)
+
+
 def hover_state(hover_speed: float) -> np.ndarray:
     """Plant state at rest at the origin, level, rotors at hover speed."""
     x = np.zeros(NX)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit, jit_inline
-from .model import E_PSI, NE, euler_f_plus_gu, inputs_of
+from .model import E_P, E_PSI, E_Q, E_R, NE, euler_f_plus_gu, inputs_of, rate_model
 from .params import P_KM, P_KM_DOWN, TABLE2, StateLimits
 from .sensors import wrap_angle
 
@@ -31,9 +31,10 @@ N_OBSERVER = O_LIM0 + NE
 KINDS = {"theorem1": 0, "luenberger": 1}
 
 # Observer state slots: x_ob (12), modelled rotor speeds (4), last measurement (12),
-# motor-model decay factors over one tick (speeding up, slowing down).
-OS_X, OS_ROTOR, OS_Y, OS_DECAY = 0, 12, 16, 28
-N_OBS_STATE = 30
+# motor-model decay factors over one tick (speeding up, slowing down), and the
+# innovation of the body-rate model (measured minus modelled p', q', r' [rad/s^2]).
+OS_X, OS_ROTOR, OS_Y, OS_DECAY, OS_INNOV = 0, 12, 16, 28, 30
+N_OBS_STATE = 33
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,12 @@ def observer_step(ost, y_new, omega_cmd, mp, oc, dt):
     else:
         fa = euler_f_plus_gu(ost, OS_X, u1, u2, u3, u4, om, mp)
         gain = oc[O_GAIN]
+    # Innovation of the rate rows of Eq. (8) at the measured state: what the
+    # commanded inputs do not explain (a rotor's lost torque shows here).
+    fp, fq, fr = rate_model(ost, OS_Y, u2, u3, u4, om, mp)
+    ost[OS_INNOV] = (y_new[E_P] - ost[OS_Y + E_P]) / dt - fp
+    ost[OS_INNOV + 1] = (y_new[E_Q] - ost[OS_Y + E_Q]) / dt - fq
+    ost[OS_INNOV + 2] = (y_new[E_R] - ost[OS_Y + E_R]) / dt - fr
     limits = oc[O_LIMITS] > 0.5
     for i in range(NE):
         e = ost[OS_Y + i] - ost[OS_X + i]

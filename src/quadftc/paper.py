@@ -199,12 +199,14 @@ def _ftc_report(st: Study) -> list[str]:
           f"{_fmt(max(x['altitude_loss_m'] or 0 for x in ms))} |")
     w("")
     w("### Partial loss (severity 0.5) at 22 s\n")
-    w("| Lost motor | Detected | Switched to two-rotor mode | RMSE [m] | Outcome |")
-    w("|---|---|---|---|---|")
+    w("| Motor at half thrust | Detected | Estimated lost fraction | Mode after the switch | "
+      "RMSE 22-50 s [m] (<= 0.05) | Outcome |")
+    w("|---|---|---|---|---|---|")
     for k in (1, 2, 3, 4):
         mk = m(f"spin_motor{k}_partial0.5")
-        w(f"| {k} | {_fmt(mk['detected'])} | {_fmt(mk['switch_time_s'] is not None)} | "
-          f"{_fmt(mk['rmse_post_fault_m'])} | {_outcome(mk)} |")
+        w(f"| {k} | {_fmt(mk['detected'])} | {_fmt(mk['estimated_loss'], nd=2)} | "
+          f"{mk['mode_after_switch'] or 'nominal'} | {_fmt(mk['rmse_post_fault_m'])} | "
+          f"{_outcome(mk)} |")
     h = m("spin_healthy")
     w(f"\nHealthy flight in this setting: false alarm {_fmt(h['false_alarm'])}, RMSE "
       f"{_fmt(h['rmse_pre_fault_m'])} m.\n")

@@ -16,7 +16,7 @@ import numpy as np
 from numba import prange
 
 from ._jit import jit, jit_parallel
-from .allocation import allocate, allocation_tables
+from .allocation import allocate, allocation_tables, reweight
 from .control import (
     N_CTRL_STATE,
     N_WORK,
@@ -26,7 +26,16 @@ from .control import (
     pack_control,
     pid_control,
 )
-from .detection import DS_DETECTED, DS_MOTOR, DS_TIME, N_DET_STATE, DetectorConfig, detector_step
+from .detection import (
+    DS_DETECTED,
+    DS_MOTOR,
+    DS_SEVERITY,
+    DS_TIME,
+    N_DET_STATE,
+    DetectorConfig,
+    detector_step,
+    estimate_loss,
+)
 from .faults import F_MOTOR, F_TIME, NO_FAULT, Fault, effectiveness
 from .metrics import (
     CRASH_DIVERGED,
@@ -38,6 +47,8 @@ from .metrics import (
     M_DET,
     M_DET_T,
     M_ISO,
+    M_MODE,
+    M_SEVERITY,
     M_SWITCH_T,
     M_T_END,
     N_METRICS,
@@ -54,12 +65,20 @@ from .model import (
     quat_to_euler,
     rk4_step,
 )
-from .observer import N_OBS_STATE, OS_ROTOR, OS_X, ObserverConfig, observer_init, observer_step
+from .observer import (
+    N_OBS_STATE,
+    OS_INNOV,
+    OS_ROTOR,
+    OS_X,
+    ObserverConfig,
+    observer_init,
+    observer_step,
+)
 from .params import P_OMEGA_MAX, P_OMEGA_MIN, PAPER, QuadParams
 from .reference import PATHS, reference
 from .sensors import SensorConfig, measure
 from .spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
-from .supervision import N_SUP_STATE, SCHEMES, SS_SWITCH_T, supervisor_step
+from .supervision import MODE_PARTIAL, N_SUP_STATE, SCHEMES, SS_MODE, SS_SWITCH_T, supervisor_step
 
 R_DT, R_DURATION, R_SEED, R_LOG_EVERY, R_PATH, R_HOVER = range(6)
 N_RUN = 6
@@ -85,7 +104,9 @@ class Scenario:
 
     plant: the true vehicle; model: what observer and controllers believe
     (None = the plant). scheme: 'mssc', 'aftc' or 'pid' (see supervision).
-    switch_delay [s] after isolation. duration, dt [s]; log_every: ticks
+    switch_delay [s] after isolation. partial_threshold: with scheme 'spin', an
+    estimated lost fraction below it is a partial loss (re-weighted allocation,
+    no rotor switched off). duration, dt [s]; log_every: ticks
     between logged samples (0 = no time series). seed: noise seed.
     """
 
@@ -100,6 +121,7 @@ class Scenario:
     spin: SpinConfig = field(default_factory=SpinConfig)
     scheme: str = "aftc"
     switch_delay: float = 0.0
+    partial_threshold: float = 0.7
     path: str = "paper"
     duration: float = 50.0
     dt: float = 1e-3
@@ -119,6 +141,8 @@ class Scenario:
             raise ValueError(
                 f"fault time {self.fault.time!r} s is outside the run (0 to {self.duration!r} s)"
             )
+        if not 0.0 <= self.partial_threshold <= 1.0:
+            raise ValueError(f"partial threshold must be in [0, 1], got {self.partial_threshold!r}")
         if not (np.isfinite(self.switch_delay) and self.switch_delay >= 0):
             raise ValueError(f"switch delay must be >= 0 s, got {self.switch_delay!r}")
         if not (0 <= int(self.seed) < 2**32) or int(self.seed) != self.seed:
@@ -139,7 +163,8 @@ class Scenario:
 
     def pack(self) -> Packed:
         model = self.model or self.plant
-        sup = np.array([SCHEMES[self.scheme], self.switch_delay], dtype=np.float64)
+        sup = np.array([SCHEMES[self.scheme], self.switch_delay, self.partial_threshold],
+                       dtype=np.float64)
         run = np.array(
             [self.dt, self.duration, self.seed, self.log_every, PATHS[self.path],
              self.plant.hover_speed],
@@ -209,6 +234,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
     wk = np.zeros(N_WORK)
     u = np.zeros(4)
     rotor_est = np.zeros(4)
+    innov = np.zeros(3)
     omega_raw = np.zeros(4)
     omega_cmd = np.zeros(4)
     eff = np.ones(4)
@@ -237,7 +263,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
         pd = (xd, yd, zd)
         for i in range(4):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        if scheme == 3 and mode > 0:
+        if scheme == 3 and 0 < mode <= 4:
             spin_control(y, pd, mode, rotor_est, model, spin, sst, dt, R, omega_raw)
             u1, u2, u3, u4, _ = inputs_from_speeds(omega_raw, model)
             u[0], u[1], u[2], u[3] = u1, u2, u3, u4
@@ -250,7 +276,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
                 u[0], u[1], u[2], u[3] = u1, u2, u3, u4
         else:
             mssc_control(y, pd, rotor_est, model, ctrl, cs, dt, R, W, wk, u)
-            allocate(A, mode, u, model, omega_raw)
+            allocate(A, 5 if mode > MODE_PARTIAL else mode, u, model, omega_raw)
         bad = False
         for i in range(4):
             bad = bad or not (np.isfinite(u[i]) and np.isfinite(omega_raw[i]))
@@ -300,14 +326,22 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
         observer_step(ost, y, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
+        for i in range(3):
+            innov[i] = ost[OS_INNOV + i]
+        estimate_loss(ds, innov, rotor_est, model, det, dt)
         detector_step(ds, r1, r2, t + dt, det)
-        mode = supervisor_step(ss, int(ds[DS_MOTOR]), t + dt, sup)
+        new_mode = supervisor_step(ss, int(ds[DS_MOTOR]), ds[DS_SEVERITY], t + dt, sup)
+        if new_mode > MODE_PARTIAL and mode != new_mode:
+            reweight(A, new_mode - MODE_PARTIAL, 1.0 - ds[DS_SEVERITY], model)
+        mode = new_mode
 
     mt[M_T_END] = t_end
     mt[M_DET] = ds[DS_DETECTED]
     mt[M_DET_T] = ds[DS_TIME] if ds[DS_DETECTED] > 0.5 else -1.0
     mt[M_ISO] = ds[DS_MOTOR]
     mt[M_SWITCH_T] = ss[SS_SWITCH_T] if mode > 0 else -1.0
+    mt[M_MODE] = ss[SS_MODE]
+    mt[M_SEVERITY] = ds[DS_SEVERITY] if ds[DS_MOTOR] > 0.5 else -1.0
     return n_logged
 
 

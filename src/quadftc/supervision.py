@@ -4,8 +4,11 @@ Schemes: 'mssc' (nominal MSSC, never switches: Fig. 2), 'aftc' (MSSC, then
 the fault-tolerant allocation of Eq. 33-35 for the isolated motor: Fig. 3),
 'pid' (PID of ref. [8], then its two-rotor fail-safe: Fig. 4), 'spin' (MSSC,
 then the spinning two-rotor controller of quadftc.spinning).
-Mode 0 = nominal; mode k = motor k taken as lost. The switch latches and may
-be delayed by switch_delay [s] after isolation.
+Mode 0 = nominal; mode k (1-4) = motor k taken as lost; mode 4 + k = motor k
+partly lost (scheme 'spin' only: when the estimated lost fraction at isolation
+is below partial_threshold, the nominal allocation is re-weighted instead of
+switching rotors off). The switch latches and may be delayed by switch_delay
+[s] after isolation.
 """
 
 from __future__ import annotations
@@ -13,19 +16,22 @@ from __future__ import annotations
 from ._jit import jit
 
 SCHEMES = {"mssc": 0, "aftc": 1, "pid": 2, "spin": 3}
-U_SCHEME, U_DELAY = range(2)
-N_SUPERVISOR = 2
+U_SCHEME, U_DELAY, U_PARTIAL = range(3)
+N_SUPERVISOR = 3
+MODE_PARTIAL = 4  # mode 4 + k: motor k partly lost
 SS_MODE, SS_PENDING, SS_PENDING_T, SS_SWITCH_T = range(4)
 N_SUP_STATE = 4
 
 
 @jit
-def supervisor_step(ss, isolated, t, uc):
-    """Update supervisor state ss from the detector's isolated motor (0 none) at t [s]."""
+def supervisor_step(ss, isolated, severity, t, uc):
+    """Update supervisor state ss from the detector's isolated motor (0 none) and
+    its estimated lost fraction at time t [s]; returns the mode for the next tick."""
     if int(uc[U_SCHEME]) == 0 or ss[SS_MODE] > 0.5:
         return int(ss[SS_MODE])
     if isolated > 0 and ss[SS_PENDING] < 0.5:
-        ss[SS_PENDING] = isolated
+        partial = int(uc[U_SCHEME]) == 3 and severity < uc[U_PARTIAL]
+        ss[SS_PENDING] = isolated + (MODE_PARTIAL if partial else 0)
         ss[SS_PENDING_T] = t
     if ss[SS_PENDING] > 0.5 and t >= ss[SS_PENDING_T] + uc[U_DELAY] - 1e-12:
         ss[SS_MODE] = ss[SS_PENDING]
