@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from quadftc import PAPER, DetectorConfig, Fault, ObserverConfig, Scenario, simulate
-from quadftc.detection import DS_DETECTED, DS_MOTOR, DS_TIME, detector_step, isolate
+from quadftc.detection import DS_DETECTED, DS_MOTOR, DS_TIME, N_DET_STATE, detector_step, isolate
 from quadftc.model import E_PHI, E_Z
-from quadftc.observer import OS_X, observer_init, observer_step
+from quadftc.observer import N_OBS_STATE, OS_X, observer_init, observer_step
 
 
 def test_isolation_rules():
@@ -20,7 +20,7 @@ def test_isolation_rules():
 
 def test_persistence_needs_consecutive_samples():
     dc = DetectorConfig(0.02, 0.02, 3).pack()
-    ds = np.zeros(4)
+    ds = np.zeros(N_DET_STATE)
     for t, r in enumerate([0.05, 0.05, 0.0, 0.05, 0.05]):
         detector_step(ds, 0.0, r, float(t), dc)
     assert ds[DS_DETECTED] == 0
@@ -35,7 +35,7 @@ def test_observer_converges_in_hover(kind):
     y = np.zeros(12)
     y[E_Z] = 1.0
     w = PAPER.hover_speed
-    ost = np.zeros(30)
+    ost = np.zeros(N_OBS_STATE)
     observer_init(y, np.full(4, w), p, 1e-3, ost)
     ost[OS_X + E_PHI] += 0.1  # start wrong
     ost[OS_X + E_Z] += 0.2

@@ -18,7 +18,7 @@ CRASH_REASONS = (None, "flip", "ground", "diverged", "nan")
 CRASH_FLIP, CRASH_GROUND, CRASH_DIVERGED, CRASH_NAN = 1, 2, 3, 4
 
 FAR_M = 0.1  # "back on the path" radius [m]
-STEADY_WINDOW_S = 10.0  # final window for the steady error [s]
+STEADY_AFTER_S = 10.0  # the steady error is the max error from fault + 10 s to the end [s]
 SPIN_WINDOW_S = 5.0  # final window for the steady spin rate [s]
 
 
@@ -48,7 +48,7 @@ def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, fault_t, has_fault, at
             mt[M_SAT_TICKS] += 1.0
         if err > FAR_M:
             mt[M_LAST_FAR_T] = t
-        if t >= duration - STEADY_WINDOW_S:
+        if t >= fault_t + STEADY_AFTER_S:
             mt[M_STEADY_MAX] = max(mt[M_STEADY_MAX], err)
             mt[M_STEADY_N] += 1.0
     else:
