@@ -184,8 +184,7 @@ def _ftc_report(st: Study) -> list[str]:
         w(f"| {k} | {_fmt(mk['rmse_post_fault_m'])} | {_fmt(mk['max_error_post_fault_m'])} | "
           f"{_fmt(mk['altitude_loss_m'])} | {_fmt(mk['recovery_time_s'], nd=2)} | "
           f"{_fmt(mk['steady_error_m'], nd=4)} | {_fmt(mk['steady_spin_rate_rad_s'], nd=1)} | "
-          f"{_fmt(mk['time_at_motor_limit_s'])} | {_fmt(not md['crashed'])} "
-          f"(max error {_fmt(md['max_error_post_fault_m'])}) |")
+          f"{_fmt(mk['time_at_motor_limit_s'])} | {_fmt(not md['crashed'])} ({_outcome(md)}) |")
     w("")
     w("### J_tp sets the size of the transient (spinning controller, motor lost at 22 s)\n")
     w("| J_tp [kg m^2] | Survived (of 4 motors) | Worst RMSE [m] | Worst max error [m] | "
