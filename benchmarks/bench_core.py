@@ -11,6 +11,7 @@ import statistics
 import time
 
 from quadftc import Fault, ObserverConfig, Scenario, simulate, simulate_batch
+from quadftc.scenarios import PHYSICAL_STUDY
 
 
 def single(scn: Scenario, repeats: int = 15) -> tuple[float, float]:
@@ -27,20 +28,28 @@ def main() -> None:
         "AFTC, healthy, Luenberger observer": Scenario(
             scheme="aftc", observer=ObserverConfig(kind="luenberger"), log_every=0),
         "PID, healthy 50 s": Scenario(scheme="pid", log_every=0),
+        "spin, physical, noise, motor 1 lost at 22 s (flies 50 s)":
+            PHYSICAL_STUDY.with_(log_every=0),
     }
     for name, scn in cases.items():
         med, best = single(scn)
         print(f"  single  {name:62s} {med:7.2f} ms median, {best:7.2f} ms best")
-    base = Scenario(scheme="aftc", log_every=0)
-    scns = [base.with_(seed=i, fault=Fault(0 if i % 2 else 1 + i % 4, 12.0 + (i % 30)))
-            for i in range(200)]
-    simulate_batch(scns[:4])
-    t0 = time.perf_counter()
-    res = simulate_batch(scns)
-    dt = time.perf_counter() - t0
-    sim_s = sum(r.metrics["sim_time_s"] for r in res)
-    print(f"  batch   200 AFTC runs (half with a motor lost; lost runs end at the crash): "
-          f"{len(res) / dt:7.1f} runs/s, {sim_s / dt:8.0f} simulated s per s, {dt:.2f} s wall")
+    batches = {
+        "200 healthy AFTC 50 s runs": [Scenario(scheme="aftc", log_every=0, seed=i)
+                                       for i in range(200)],
+        "200 spin runs, physical, noise, random motor lost at 12-45 s":
+            [PHYSICAL_STUDY.with_(seed=i, log_every=0, fault=Fault(1 + i % 4, 12.0 + (i % 34)))
+             for i in range(200)],
+    }
+    for name, scns in batches.items():
+        simulate_batch(scns[:2])
+        t0 = time.perf_counter()
+        res = simulate_batch(scns)
+        dt = time.perf_counter() - t0
+        sim_s = sum(r.metrics["sim_time_s"] for r in res)
+        lost = sum(r.metrics["crashed"] for r in res)
+        print(f"  batch   {name:62s} {len(res) / dt:7.1f} runs/s ({sim_s / dt:6.0f} sim-s/s, "
+              f"{dt:.2f} s wall, {lost} crashed)")
 
 
 if __name__ == "__main__":

@@ -100,5 +100,6 @@ def test_gyro_range_clips_sensed_rates():
     x[6] = 1.0
     x[12] = 50.0
     y = np.zeros(12)
-    measure(x, SensorConfig(gyro_range_deg_s=2000.0).pack(), np.zeros((3, 3)), y)
+    measure(x, SensorConfig(gyro_range_deg_s=2000.0).pack(), np.zeros((3, 3)), y,
+            np.random.default_rng(0))
     assert y[E_R] == pytest.approx(np.deg2rad(2000.0))

@@ -3,7 +3,8 @@
 Angles get white noise (angle_noise [rad]), body rates white noise
 (rate_noise [rad/s]) and then the gyro's range clip (gyro_range [rad/s]),
 positions and body velocities white noise (pos_noise [m], vel_noise [m/s]).
-Noise comes from the run's seeded generator only.
+Noise comes from the run's own numpy Generator (PCG64, seeded from the
+scenario's seed), passed in explicitly: no global random state.
 """
 
 from __future__ import annotations
@@ -87,21 +88,21 @@ def true_euler_state(x, R, out):
 
 
 @jit_inline
-def measure(x, sc, R, out):
-    """Sensed Euler state of plant state x with the noise of config sc."""
+def measure(x, sc, R, out, rng):
+    """Sensed Euler state of plant state x with the noise of config sc, drawn from rng."""
     true_euler_state(x, R, out)
     if sc[S_POS] > 0.0:
         for i in (E_X, E_Y, E_Z):
-            out[i] += sc[S_POS] * np.random.standard_normal()
+            out[i] += sc[S_POS] * rng.standard_normal()
     if sc[S_VEL] > 0.0:
         for i in (E_U, E_V, E_W):
-            out[i] += sc[S_VEL] * np.random.standard_normal()
+            out[i] += sc[S_VEL] * rng.standard_normal()
     if sc[S_ANGLE] > 0.0:
         for i in (E_PHI, E_THETA, E_PSI):
-            out[i] += sc[S_ANGLE] * np.random.standard_normal()
+            out[i] += sc[S_ANGLE] * rng.standard_normal()
         out[E_PSI] = wrap_angle(out[E_PSI])
     lim = sc[S_GYRO_RANGE]
     for i in (E_P, E_Q, E_R):
         if sc[S_RATE] > 0.0:
-            out[i] += sc[S_RATE] * np.random.standard_normal()
+            out[i] += sc[S_RATE] * rng.standard_normal()
         out[i] = min(lim, max(-lim, out[i]))

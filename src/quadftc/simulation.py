@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import prange
+from numba.typed import List
 
 from ._jit import jit, jit_parallel
 from .allocation import allocate, allocation_tables, reweight
@@ -80,8 +81,8 @@ from .sensors import SensorConfig, measure
 from .spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
 from .supervision import MODE_PARTIAL, N_SUP_STATE, SCHEMES, SS_MODE, SS_SWITCH_T, supervisor_step
 
-R_DT, R_DURATION, R_SEED, R_LOG_EVERY, R_PATH, R_HOVER = range(6)
-N_RUN = 6
+R_DT, R_DURATION, R_LOG_EVERY, R_PATH, R_HOVER = range(5)
+N_RUN = 5
 
 GROUND_Z = -0.05  # [m] below the take-off point counts as ground contact
 MAX_SPEED = 100.0  # [m/s] beyond this the run has diverged
@@ -153,6 +154,10 @@ class Scenario:
     def with_(self, **changes) -> Scenario:
         return replace(self, **changes)
 
+    def rng(self) -> np.random.Generator:
+        """A fresh generator for this run's noise, from its seed."""
+        return np.random.default_rng(self.seed)
+
     @property
     def n_steps(self) -> int:
         return int(round(self.duration / self.dt))
@@ -166,8 +171,7 @@ class Scenario:
         sup = np.array([SCHEMES[self.scheme], self.switch_delay, self.partial_threshold],
                        dtype=np.float64)
         run = np.array(
-            [self.dt, self.duration, self.seed, self.log_every, PATHS[self.path],
-             self.plant.hover_speed],
+            [self.dt, self.duration, self.log_every, PATHS[self.path], self.plant.hover_speed],
             dtype=np.float64,
         )
         return Packed(
@@ -210,13 +214,15 @@ def _crash_code(x):
 
 
 @jit
-def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt):
-    """One run; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows logged."""
+def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log, mt):
+    """One run; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows logged.
+
+    rng: the run's numpy Generator (sensor noise).
+    """
     dt, duration = run[R_DT], run[R_DURATION]
     n_steps = int(round(duration / dt))
     log_every = int(run[R_LOG_EVERY])
     path = int(run[R_PATH])
-    np.random.seed(int(run[R_SEED]))
 
     x = np.zeros(NX)
     x[6] = 1.0
@@ -244,7 +250,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
     has_fault = fault[F_MOTOR] > 0.5
     fault_t = fault[F_TIME]
     scheme = int(sup[0])
-    measure(x, sens, R, y)
+    measure(x, sens, R, y, rng)
     observer_init(y, x[13:], model, dt, ost)
     mode = 0
     r1 = 0.0
@@ -322,7 +328,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
             t_end = t + dt
             break
 
-        measure(x, sens, R, y)
+        measure(x, sens, R, y, rng)
         observer_step(ost, y, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
@@ -346,11 +352,12 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, log, mt)
 
 
 @jit_parallel
-def run_batch(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, logs, mts, n_logged):
+def run_batch(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rngs, logs, mts,
+              n_logged):
     """Many runs in parallel over cores; row i of every input is run i."""
     for i in prange(plant.shape[0]):
         n_logged[i] = run_core(plant[i], model[i], fault[i], sens[i], obs[i], det[i], ctrl[i],
-                               spin[i], sup[i], run[i], logs[i], mts[i])
+                               spin[i], sup[i], run[i], rngs[i], logs[i], mts[i])
 
 
 @dataclass(frozen=True)
@@ -388,7 +395,7 @@ def _call_single(scn: Scenario) -> tuple[np.ndarray, np.ndarray, float]:
     log = np.zeros((max(scn.n_log, 1), N_LOG))
     mt = np.zeros(N_METRICS)
     t0 = time.perf_counter()
-    n = run_core(*pk, log, mt)
+    n = run_core(*pk, scn.rng(), log, mt)
     wall = time.perf_counter() - t0
     return log[:n], mt, wall
 
@@ -425,7 +432,10 @@ def simulate_batch(scenarios: list[Scenario], keep_logs: bool = False) -> list[R
     mts = np.zeros((n, N_METRICS))
     n_logged = np.zeros(n, dtype=np.int64)
     t0 = time.perf_counter()
-    run_batch(*stacked, logs, mts, n_logged)  # type: ignore[call-arg]
+    rngs = List()
+    for s in scenarios:
+        rngs.append(s.rng())
+    run_batch(*stacked, rngs, logs, mts, n_logged)  # type: ignore[call-arg]
     wall = (time.perf_counter() - t0) / n
     out = []
     for i, s in enumerate(scenarios):
