@@ -23,7 +23,7 @@ from quadftc.sensors import true_euler_state
 def step(x, cmd, p, dt, eff=None):
     eff = np.ones(4) if eff is None else eff
     scratch = [np.zeros(NX) for _ in range(5)]
-    rk4_step(x, cmd, eff, p, dt, *scratch)
+    rk4_step(x, cmd, eff, np.zeros(3), p, dt, *scratch)
 
 
 def hover_x(speed):
@@ -46,7 +46,7 @@ def test_hover_equilibrium_at_sqrt_mg_over_4b():
         assert prm.hover_speed == pytest.approx(w)
         x = hover_x(w)
         dx = np.zeros(NX)
-        plant_deriv(x, np.full(4, w), np.ones(4), prm.pack(), dx)
+        plant_deriv(x, np.full(4, w), np.ones(4), np.zeros(3), prm.pack(), dx)
         assert np.max(np.abs(dx)) < 1e-12
 
 
@@ -182,7 +182,7 @@ def test_complete_loss_removes_thrust_drag_and_momentum():
     x[10:13] = (0.5, 0.3, 0.0)
     eff = np.array([0.0, 1.0, 1.0, 1.0])
     dx = np.zeros(NX)
-    plant_deriv(x, np.full(4, w), eff, p, dx)
+    plant_deriv(x, np.full(4, w), eff, np.zeros(3), p, dx)
     b, d, l, Jtp = PAPER.b, PAPER.d, PAPER.l, PAPER.Jtp
     assert dx[5] == pytest.approx(3 * b * w * w / PAPER.m - PAPER.g)
     assert dx[11] == pytest.approx((l * b * w * w + Jtp * 0.5 * (-w)) / PAPER.Iy

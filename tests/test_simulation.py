@@ -45,7 +45,7 @@ def test_nan_ends_run_with_reason_nan():
     log = np.zeros((scn.n_log, N_LOG))
     mt = np.zeros(N_METRICS)
     n = run_core(pk.plant, pk.model, pk.fault, pk.sensors, pk.observer, pk.detector, ctrl,
-                 pk.spin, pk.supervisor, pk.run, scn.rng(), log, mt)
+                 pk.spin, pk.wind, pk.supervisor, pk.run, scn.rng(), log, mt)
     from quadftc.metrics import CRASH_REASONS, M_CRASH
 
     assert CRASH_REASONS[int(mt[M_CRASH])] == "nan"

@@ -23,7 +23,7 @@ def test_spinning_equilibrium_has_zero_reduced_derivative(lost):
     eff = np.ones(4)
     eff[lost - 1] = 0.0
     dx = np.zeros(NX)
-    plant_deriv(x, x[13:].copy(), eff, PHYSICAL.pack(), dx)
+    plant_deriv(x, x[13:].copy(), eff, np.zeros(3), PHYSICAL.pack(), dx)
     assert np.abs(dx[3:6]).max() < 1e-12  # no acceleration
     assert np.abs(dx[10:13]).max() < 1e-9  # p', q', r' = 0: steady spin
     assert dx[7] == 0 and dx[8] == 0  # quaternion turns about z only: n_b fixed
@@ -101,5 +101,5 @@ def test_gyro_range_clips_sensed_rates():
     x[12] = 50.0
     y = np.zeros(12)
     measure(x, SensorConfig(gyro_range_deg_s=2000.0).pack(), np.zeros((3, 3)), y,
-            np.random.default_rng(0))
+            np.random.default_rng(0), np.zeros(3))
     assert y[E_R] == pytest.approx(np.deg2rad(2000.0))

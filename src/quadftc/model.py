@@ -24,6 +24,7 @@ from .params import (
     P_IY,
     P_IZ,
     P_JTP,
+    P_KD_TRANS,
     P_KM,
     P_KM_DOWN,
     P_KR_LIN,
@@ -142,12 +143,12 @@ def motor_rate(omega_i, omega_cmd_i, p):
 
 
 @jit_inline
-def plant_deriv(x, omega_cmd, eff, p, dx):
+def plant_deriv(x, omega_cmd, eff, wind, p, dx):
     """Time derivative of the true plant state, written into dx.
 
     omega_cmd: rotor speed commands [rad/s] (already clipped); eff: rotor
     effectiveness in [0, 1] (0 = rotor lost: no thrust, no drag torque, no
-    rotor momentum).
+    rotor momentum); wind: air velocity (earth frame) [m/s].
     """
     m, g, l = p[P_M], p[P_G], p[P_L]
     Ix, Iy, Iz = p[P_IX], p[P_IY], p[P_IZ]
@@ -175,9 +176,10 @@ def plant_deriv(x, omega_cmd, eff, p, dx):
     dx[0] = x[3]
     dx[1] = x[4]
     dx[2] = x[5]
-    dx[3] = r02 * u1 * im  # Eq. (10) applied to Eq. (8), earth frame
-    dx[4] = r12 * u1 * im
-    dx[5] = r22 * u1 * im - g
+    kd = p[P_KD_TRANS]  # drag on the velocity relative to the air (zero in `paper`)
+    dx[3] = (r02 * u1 + kd * (wind[0] - x[3])) * im  # Eq. (10) applied to Eq. (8), earth frame
+    dx[4] = (r12 * u1 + kd * (wind[1] - x[4])) * im
+    dx[5] = (r22 * u1 + kd * (wind[2] - x[5])) * im - g
     # Quaternion kinematics: q_dot = 0.5 q (x) (0, w).
     dx[6] = 0.5 * (-q1 * pr - q2 * qr - q3 * rr)
     dx[7] = 0.5 * (q0 * pr + q2 * rr - q3 * qr)
@@ -193,19 +195,20 @@ def plant_deriv(x, omega_cmd, eff, p, dx):
 
 
 @jit_inline
-def rk4_step(x, omega_cmd, eff, p, dt, k1, k2, k3, k4, xt):
-    """One classical Runge-Kutta step of the plant in place; k1..k4, xt: (17) scratch."""
+def rk4_step(x, omega_cmd, eff, wind, p, dt, k1, k2, k3, k4, xt):
+    """One classical Runge-Kutta step of the plant in place (inputs and wind held over
+    the step); k1..k4, xt: (17) scratch."""
     n = NX
-    plant_deriv(x, omega_cmd, eff, p, k1)
+    plant_deriv(x, omega_cmd, eff, wind, p, k1)
     for i in range(n):
         xt[i] = x[i] + 0.5 * dt * k1[i]
-    plant_deriv(xt, omega_cmd, eff, p, k2)
+    plant_deriv(xt, omega_cmd, eff, wind, p, k2)
     for i in range(n):
         xt[i] = x[i] + 0.5 * dt * k2[i]
-    plant_deriv(xt, omega_cmd, eff, p, k3)
+    plant_deriv(xt, omega_cmd, eff, wind, p, k3)
     for i in range(n):
         xt[i] = x[i] + dt * k3[i]
-    plant_deriv(xt, omega_cmd, eff, p, k4)
+    plant_deriv(xt, omega_cmd, eff, wind, p, k4)
     for i in range(n):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     nq = np.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)

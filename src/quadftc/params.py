@@ -29,8 +29,9 @@ import numpy as np
     P_KR_LIN,
     P_KR_QUAD,
     P_GYRO,
-) = range(16)
-N_PARAMS = 16
+    P_KD_TRANS,
+) = range(17)
+N_PARAMS = 17
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,8 @@ class QuadParams:
 
     Units: m [kg], l [m], g [m/s^2], I* [kg m^2], b [N s^2], d [N m s^2],
     Jtp [kg m^2], Km, Km_down [1/s], omega_* [rad/s], kr_lin [N m s],
-    kr_quad [N m s^2], gyro [1 = gyroscopic term of Eq. (8) on, 0 = off].
+    kr_quad [N m s^2], gyro [1 = gyroscopic term of Eq. (8) on, 0 = off],
+    kd_trans [N s/m]: translational drag on the velocity relative to the air (wind).
     """
 
     m: float = 0.5
@@ -58,6 +60,7 @@ class QuadParams:
     kr_lin: float = 0.0
     kr_quad: float = 0.0
     gyro: float = 1.0
+    kd_trans: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -67,7 +70,7 @@ class QuadParams:
         for name in ("m", "l", "g", "Ix", "Iy", "Iz", "b", "Km", "Km_down", "omega_max"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"QuadParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("d", "Jtp", "kr_lin", "kr_quad"):
+        for name in ("d", "Jtp", "kr_lin", "kr_quad", "kd_trans"):
             if getattr(self, name) < 0:
                 raise ValueError(f"QuadParams.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.Iz > self.Ix + self.Iy:
@@ -107,6 +110,7 @@ PHYSICAL = QuadParams(
     omega_max=900.0,
     kr_lin=2.4e-3,
     kr_quad=9.6e-5,
+    kd_trans=0.1,
 )
 
 PRESETS: dict[str, QuadParams] = {"paper": PAPER, "physical": PHYSICAL}

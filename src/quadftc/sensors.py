@@ -31,22 +31,27 @@ from .model import (
     rotation_matrix,
 )
 
-S_ANGLE, S_RATE, S_GYRO_RANGE, S_POS, S_VEL = range(5)
-N_SENSOR = 5
+S_ANGLE, S_RATE, S_GYRO_RANGE, S_POS, S_VEL, S_GYRO_BIAS = range(6)
+N_SENSOR = 6
 
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Measurement noise std devs and gyro range. Units: rad, rad/s, deg/s, m, m/s."""
+    """Measurement noise std devs, gyro range and gyro bias.
+
+    Units: rad, rad/s, deg/s, m, m/s; gyro_bias [rad/s] is the std of a constant
+    bias per axis, drawn once per run.
+    """
 
     angle_noise: float = 0.0
     rate_noise: float = 0.0
     gyro_range_deg_s: float = float("inf")
     pos_noise: float = 0.0
     vel_noise: float = 0.0
+    gyro_bias: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("angle_noise", "rate_noise", "pos_noise", "vel_noise"):
+        for name in ("angle_noise", "rate_noise", "pos_noise", "vel_noise", "gyro_bias"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite value >= 0, got {v!r}")
@@ -56,7 +61,7 @@ class SensorConfig:
     def pack(self) -> np.ndarray:
         return np.array(
             [self.angle_noise, self.rate_noise, np.deg2rad(self.gyro_range_deg_s),
-             self.pos_noise, self.vel_noise],
+             self.pos_noise, self.vel_noise, self.gyro_bias],
             dtype=np.float64,
         )
 
@@ -87,9 +92,17 @@ def true_euler_state(x, R, out):
     out[E_R] = x[12]
 
 
+@jit
+def sensor_init(sc, rng, bias):
+    """Draw this run's constant gyro bias (3) [rad/s]."""
+    for i in range(3):
+        bias[i] = sc[S_GYRO_BIAS] * rng.standard_normal() if sc[S_GYRO_BIAS] > 0 else 0.0
+
+
 @jit_inline
-def measure(x, sc, R, out, rng):
-    """Sensed Euler state of plant state x with the noise of config sc, drawn from rng."""
+def measure(x, sc, R, out, rng, bias):
+    """Sensed Euler state of plant state x with the noise of config sc, drawn from rng,
+    and the gyro bias (3) [rad/s]."""
     true_euler_state(x, R, out)
     if sc[S_POS] > 0.0:
         for i in (E_X, E_Y, E_Z):
@@ -102,7 +115,8 @@ def measure(x, sc, R, out, rng):
             out[i] += sc[S_ANGLE] * rng.standard_normal()
         out[E_PSI] = wrap_angle(out[E_PSI])
     lim = sc[S_GYRO_RANGE]
-    for i in (E_P, E_Q, E_R):
+    for j, i in enumerate((E_P, E_Q, E_R)):
+        out[i] += bias[j]
         if sc[S_RATE] > 0.0:
             out[i] += sc[S_RATE] * rng.standard_normal()
         out[i] = min(lim, max(-lim, out[i]))

@@ -37,6 +37,7 @@ from .detection import (
     detector_step,
     estimate_loss,
 )
+from .disturbances import NO_WIND, WindConfig, wind_init, wind_step
 from .faults import F_MOTOR, F_TIME, NO_FAULT, Fault, effectiveness
 from .metrics import (
     CRASH_DIVERGED,
@@ -77,7 +78,7 @@ from .observer import (
 )
 from .params import P_OMEGA_MAX, P_OMEGA_MIN, PAPER, QuadParams
 from .reference import PATHS, reference
-from .sensors import SensorConfig, measure
+from .sensors import SensorConfig, measure, sensor_init
 from .spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
 from .supervision import MODE_PARTIAL, N_SUP_STATE, SCHEMES, SS_MODE, SS_SWITCH_T, supervisor_step
 
@@ -104,7 +105,8 @@ class Scenario:
     """Everything one run needs, as an immutable value.
 
     plant: the true vehicle; model: what observer and controllers believe
-    (None = the plant). scheme: 'mssc', 'aftc' or 'pid' (see supervision).
+    (None = the plant). wind: mean wind and gusts. scheme: 'mssc', 'aftc', 'pid'
+    or 'spin' (see supervision).
     switch_delay [s] after isolation. partial_threshold: with scheme 'spin', an
     estimated lost fraction below it is a partial loss (re-weighted allocation,
     no rotor switched off). duration, dt [s]; log_every: ticks
@@ -120,6 +122,7 @@ class Scenario:
     mssc: MSSCConfig = field(default_factory=MSSCConfig)
     pid: PIDConfig = field(default_factory=PIDConfig)
     spin: SpinConfig = field(default_factory=SpinConfig)
+    wind: WindConfig = NO_WIND
     scheme: str = "aftc"
     switch_delay: float = 0.0
     partial_threshold: float = 0.7
@@ -177,7 +180,8 @@ class Scenario:
         return Packed(
             self.plant.pack(), model.pack(), self.fault.pack(), self.sensors.pack(),
             self.observer.pack(), self.detector.pack(), pack_control(self.mssc, self.pid),
-            pack_spin(model, self.spin) if self.scheme == "spin" else np.zeros(N_SPIN), sup, run,
+            pack_spin(model, self.spin) if self.scheme == "spin" else np.zeros(N_SPIN),
+            self.wind.pack(), sup, run,
         )
 
 
@@ -192,6 +196,7 @@ class Packed(NamedTuple):
     detector: np.ndarray
     control: np.ndarray
     spin: np.ndarray
+    wind: np.ndarray
     supervisor: np.ndarray
     run: np.ndarray
 
@@ -214,7 +219,7 @@ def _crash_code(x):
 
 
 @jit
-def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log, mt):
+def run_core(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run, rng, log, mt):
     """One run; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows logged.
 
     rng: the run's numpy Generator (sensor noise).
@@ -250,7 +255,12 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log
     has_fault = fault[F_MOTOR] > 0.5
     fault_t = fault[F_TIME]
     scheme = int(sup[0])
-    measure(x, sens, R, y, rng)
+    bias = np.zeros(3)
+    gust = np.zeros(3)
+    wind = np.zeros(3)
+    sensor_init(sens, rng, bias)
+    wind_init(wind_cfg, gust, rng)
+    measure(x, sens, R, y, rng, bias)
     observer_init(y, x[13:], model, dt, ost)
     mode = 0
     r1 = 0.0
@@ -320,7 +330,8 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log
             row[26] = 1 - 2 * (x_ * x_ + y_ * y_)
             n_logged += 1
 
-        rk4_step(x, omega_cmd, eff, plant, dt, k1, k2, k3, k4, xt)
+        wind_step(wind_cfg, gust, dt, rng, wind)
+        rk4_step(x, omega_cmd, eff, wind, plant, dt, k1, k2, k3, k4, xt)
         code = _crash_code(x)
         if code > 0:
             mt[M_CRASH] = code
@@ -328,7 +339,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log
             t_end = t + dt
             break
 
-        measure(x, sens, R, y, rng)
+        measure(x, sens, R, y, rng, bias)
         observer_step(ost, y, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
@@ -352,12 +363,13 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rng, log
 
 
 @jit_parallel
-def run_batch(plant, model, fault, sens, obs, det, ctrl, spin, sup, run, rngs, logs, mts,
-              n_logged):
+def run_batch(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run, rngs, logs,
+              mts, n_logged):
     """Many runs in parallel over cores; row i of every input is run i."""
-    for i in prange(plant.shape[0]):
+    for j in prange(plant.shape[0]):
+        i = np.int64(j)
         n_logged[i] = run_core(plant[i], model[i], fault[i], sens[i], obs[i], det[i], ctrl[i],
-                               spin[i], sup[i], run[i], rngs[i], logs[i], mts[i])
+                               spin[i], wind_cfg[i], sup[i], run[i], rngs[i], logs[i], mts[i])
 
 
 @dataclass(frozen=True)
