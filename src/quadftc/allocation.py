@@ -60,13 +60,15 @@ def allocation_tables(mp):
     return A
 
 
-@jit
-def reweight(A, k, effectiveness, mp):
-    """A[5] = inverse of Eq. (14) with rotor k's column scaled by its effectiveness."""
-    M = input_matrix(mp)
+@jit_inline
+def reweight(A, k, effectiveness):
+    """A[5] = inverse of Eq. (14) with rotor k's column scaled by its effectiveness:
+    inv(M diag(e)) = diag(1/e) inv(M), so row k of the nominal table over e."""
     for r in range(4):
-        M[r, k - 1] *= effectiveness
-    A[5] = np.linalg.pinv(M)
+        for c in range(4):
+            A[5, r, c] = A[0, r, c]
+    for c in range(4):
+        A[5, k - 1, c] = A[0, k - 1, c] / effectiveness
 
 
 @jit_inline

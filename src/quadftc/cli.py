@@ -107,6 +107,14 @@ def _parser() -> _Parser:
 
     pa = sub.add_parser("paper", help="reproduce the paper's simulation study with a REPORT.md")
     pa.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
+
+    c = sub.add_parser("campaign", help="run a Monte Carlo campaign from a TOML spec")
+    c.add_argument("spec", help="campaign spec (TOML), e.g. examples/benchmark.toml")
+    c.add_argument("--out", default="out/campaign", help="output folder; an interrupted "
+                   "campaign resumes from the chunks already there (default: out/campaign)")
+    c.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask distributed scheduler (e.g. tcp://127.0.0.1:8786); "
+                        "default: this machine's cores")
     return p
 
 
@@ -233,6 +241,46 @@ def _cmd_paper(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(a: argparse.Namespace) -> int:
+    try:
+        import pandas  # noqa: F401
+        import pyarrow  # noqa: F401
+        if a.scheduler:
+            import distributed  # noqa: F401
+    except ImportError as e:
+        raise InputError(f"campaigns need the 'campaign' extra ({e.name} is missing): "
+                         "pip install 'quadftc[campaign]'") from None
+    import time
+
+    from .campaign import SpecError, load_spec, run_campaign
+    from .summary import write_summary
+
+    try:
+        spec = load_spec(a.spec)
+    except SpecError as e:
+        raise InputError(f"spec {a.spec}: {e}") from None
+    out = _check_out(a.out)
+    t0 = time.perf_counter()
+    try:
+        before = len(list((out / "chunks").glob("*.parquet"))) if (out / "chunks").exists() else 0
+        df = run_campaign(spec, out, a.scheduler)
+    except SpecError as e:
+        raise InputError(str(e)) from None
+    except OSError as e:
+        if a.scheduler:
+            raise InputError(f"cannot reach the Dask scheduler {a.scheduler!r}: {e}") from None
+        raise
+    wall = time.perf_counter() - t0
+    size = spec.campaign["chunk_size"]
+    ran = max(0, len(df) - before * size) if before else len(df)
+    timing = {"wall_s": wall, "flights_run": int(ran), "flights_per_s": ran / wall if wall else 0,
+              "scheduler": a.scheduler or "local cores"}
+    s = write_summary(df, out, spec.campaign["name"], timing)
+    print(f"quadftc campaign: {len(df)} flights ({s['flights']} in the table), {wall:.1f} s "
+          f"-> {out / 'SUMMARY.md'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         a = _parser().parse_args(argv)
@@ -245,7 +293,9 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_run(a)
         if a.command == "paper":
             return _cmd_paper(a)
-        raise InputError("a command is needed: run or paper (see quadftc --help)")
+        if a.command == "campaign":
+            return _cmd_campaign(a)
+        raise InputError("a command is needed: run, paper or campaign (see quadftc --help)")
     except InputError as e:
         print(f"quadftc: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

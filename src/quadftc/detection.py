@@ -24,8 +24,8 @@ import numpy as np
 from ._jit import jit, jit_inline
 from .params import P_B, P_IX, P_IY, P_L
 
-D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU = range(5)
-N_DETECTOR = 5
+D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM = range(6)
+N_DETECTOR = 6
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
 # (0 none), lost-thrust estimates of rotors 1-4, estimate of the isolated rotor at
 # isolation.
@@ -35,14 +35,18 @@ N_DET_STATE = 9
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    """Thresholds [rad] on r1 and r2, persistence [samples], and the time constant
-    est_tau [s] of the lost-thrust estimate."""
+    """Thresholds [rad] on r1 and r2, persistence [samples], the time constant
+    est_tau [s] of the lost-thrust estimate, and confirm: 0 = the paper's rule;
+    > 0 = a fault is declared only when the candidate rotor's estimated lost
+    fraction is at least this (rejects residuals from model mismatch in hard
+    manoeuvres)."""
 
     sigma_phi: float = 0.02
     sigma_theta: float = 0.02
     persistence: int = 1
     enabled: bool = True
     est_tau: float = 0.01
+    confirm: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("sigma_phi", "sigma_theta"):
@@ -53,11 +57,13 @@ class DetectorConfig:
             raise ValueError(f"persistence must be an integer >= 1, got {self.persistence!r}")
         if not (np.isfinite(self.est_tau) and self.est_tau > 0):
             raise ValueError(f"est_tau must be > 0 s, got {self.est_tau!r}")
+        if not 0.0 <= self.confirm <= 1.0:
+            raise ValueError(f"confirm must be in [0, 1], got {self.confirm!r}")
 
     def pack(self) -> np.ndarray:
         return np.array(
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
-             self.est_tau]
+             self.est_tau, self.confirm]
         )
 
 
@@ -112,8 +118,11 @@ def detector_step(ds, r1, r2, t, dc):
         if outside:
             ds[DS_COUNT] += 1.0
             if ds[DS_COUNT] >= dc[D_PERSIST]:
-                ds[DS_DETECTED] = 1.0
-                ds[DS_TIME] = t
+                k = isolate(r1, r2, sp, st)
+                confirmed = dc[D_CONFIRM] <= 0.0 or (k > 0 and ds[DS_EST + k - 1] >= dc[D_CONFIRM])
+                if confirmed:
+                    ds[DS_DETECTED] = 1.0
+                    ds[DS_TIME] = t
         else:
             ds[DS_COUNT] = 0.0
     if ds[DS_DETECTED] > 0.5 and ds[DS_MOTOR] < 0.5 and outside:

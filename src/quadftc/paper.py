@@ -11,12 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import plots
-from .control import MSSCConfig
 from .detection import DetectorConfig
 from .faults import NO_FAULT, Fault
 from .observer import ObserverConfig
 from .params import PAPER, PHYSICAL
-from .scenarios import FAULT_TIME, PAPER_STUDY, PHYSICAL_STUDY
+from .scenarios import FAULT_TIME, PAPER_STUDY, PHYSICAL_STUDY, ROBUST_MSSC
 from .sensors import SensorConfig
 from .simulation import Result, simulate
 
@@ -88,14 +87,12 @@ def run_study() -> Study:
     for noise in (1e-4, 1e-3):
         noisy = BASE.with_(fault=NO_FAULT, sensors=SensorConfig(angle_noise=noise), seed=1)
         runs[f"noise{noise:g}_literal"] = simulate(noisy)
-        runs[f"noise{noise:g}_filtered"] = simulate(
-            noisy.with_(mssc=MSSCConfig(deriv_tau=0.02, boundary=0.05)))
+        runs[f"noise{noise:g}_filtered"] = simulate(noisy.with_(mssc=ROBUST_MSSC))
     # Detector false alarms with noise, one sample against two.
     for pers in (1, 2):
         runs[f"fa_noise0.005_persist{pers}"] = simulate(BASE.with_(
             fault=NO_FAULT, observer=LUEN, detector=DetectorConfig(0.02, 0.02, pers),
-            sensors=SensorConfig(angle_noise=0.005), mssc=MSSCConfig(deriv_tau=0.02,
-                                                                     boundary=0.05), seed=2))
+            sensors=SensorConfig(angle_noise=0.005), mssc=ROBUST_MSSC, seed=2))
     # Table 1's J_tp reading does not change the flip.
     runs["jtp6.5e-6_luenberger"] = simulate(BASE.with_(
         plant=PAPER.with_(Jtp=6.5e-6), observer=LUEN))
@@ -338,7 +335,9 @@ def _report(st: Study, figs: list[str]) -> str:
     w("|---|---|---|---|")
     for noise in ("0.0001", "0.001"):
         for kind, label in (("literal", "raw backward differences, sgn (paper)"),
-                            ("filtered", "filtered (tau 0.02 s), boundary layer 0.05")):
+                            ("filtered", f"filtered (tau {ROBUST_MSSC.deriv_tau:g} s), boundary "
+                                         f"layer {ROBUST_MSSC.boundary:g}, k1 {ROBUST_MSSC.k1:g}, "
+                                         f"k2 {ROBUST_MSSC.k2:g}")):
             mk = m(f"noise{noise}_{kind}")
             w(f"| {noise} | {label} | {_outcome(mk)} | {_fmt(mk['rmse_pre_fault_m'])} |")
     w("")

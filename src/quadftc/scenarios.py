@@ -24,8 +24,11 @@ PAPER_STUDY = Scenario(
     duration=50.0,
 )
 
-# Robust MSSC for sensed (noisy) states: filtered derivatives and a boundary layer.
-ROBUST_MSSC = MSSCConfig(deriv_tau=0.02, boundary=0.05)
+# Robust MSSC for sensed (noisy) states and an uncertain vehicle: filtered
+# derivatives, a boundary layer, and a rate loop (k2 = 20 1/s) no faster than the
+# motors (K_m = 20 1/s). With k2 = 30 and tau = 0.02 s, 5 of 40 healthy flights of
+# examples/small.toml flipped at the path's corner; with these, 0 of 200.
+ROBUST_MSSC = MSSCConfig(k1=6.0, k2=20.0, deriv_tau=0.05, boundary=0.05)
 
 # Physically faithful setting of the fault-tolerance study: measured Hummingbird
 # values with yaw drag, attitude noise 0.002 rad, rate noise 0.01 rad/s, gyro

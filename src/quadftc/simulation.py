@@ -29,6 +29,7 @@ from .control import (
 )
 from .detection import (
     DS_DETECTED,
+    DS_EST,
     DS_MOTOR,
     DS_SEVERITY,
     DS_TIME,
@@ -89,6 +90,7 @@ GROUND_Z = -0.05  # [m] below the take-off point counts as ground contact
 MAX_SPEED = 100.0  # [m/s] beyond this the run has diverged
 MAX_RATE = 1000.0  # [rad/s]
 MAX_DIST = 1000.0  # [m]
+PARTIAL_AVG_S = 0.5  # [s] averaging of the lost-thrust estimate in partial-loss mode
 
 LOG_COLUMNS = (
     "t_s", "x_m", "y_m", "z_m", "x_ref_m", "y_ref_m", "z_ref_m",
@@ -263,6 +265,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run
     measure(x, sens, R, y, rng, bias)
     observer_init(y, x[13:], model, dt, ost)
     mode = 0
+    loss_avg = 0.0
     r1 = 0.0
     r2 = 0.0
     n_logged = 0
@@ -348,8 +351,14 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run
         estimate_loss(ds, innov, rotor_est, model, det, dt)
         detector_step(ds, r1, r2, t + dt, det)
         new_mode = supervisor_step(ss, int(ds[DS_MOTOR]), ds[DS_SEVERITY], t + dt, sup)
-        if new_mode > MODE_PARTIAL and mode != new_mode:
-            reweight(A, new_mode - MODE_PARTIAL, 1.0 - ds[DS_SEVERITY], model)
+        if new_mode > MODE_PARTIAL:
+            # Partial loss: re-weight with the lost-thrust estimate, averaged over
+            # PARTIAL_AVG_S once the switch is made (it keeps refining).
+            k = new_mode - MODE_PARTIAL
+            if mode != new_mode:
+                loss_avg = ds[DS_SEVERITY]
+            loss_avg += dt / PARTIAL_AVG_S * (ds[DS_EST + k - 1] - loss_avg)
+            reweight(A, k, 1.0 - min(0.9, max(0.0, loss_avg)))
         mode = new_mode
 
     mt[M_T_END] = t_end

@@ -1,0 +1,206 @@
+"""Campaign statistics, figures and SUMMARY.md from the table of flights."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _q(x, q: float) -> float | None:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.quantile(x, q)) if x.size else None
+
+
+def _rate(num: int, den: int) -> float | None:
+    return num / den if den else None
+
+
+def pair_stats(df) -> dict[str, Any]:
+    """Statistics of one pair's flights (healthy and faulty)."""
+    healthy = df[df["healthy"]]
+    faulty = df[~df["healthy"]]
+    hours = float(healthy["sim_time_s"].sum()) / 3600.0
+    fa_h = int(healthy["false_alarm"].sum())
+    fa_f = int(faulty["false_alarm"].sum())
+    det = faulty[faulty["detected"] & ~faulty["false_alarm"]]
+    delays = det["detection_delay_s"].astype(float)
+    missed = int((~faulty["detected"]).sum())
+    iso_ok = int((det["isolated_motor"] == det["fault_motor"]).sum())
+    survived_f = faulty[~faulty["crashed"]]
+    confusion = {}
+    for k in (1, 2, 3, 4):
+        rows = faulty[faulty["fault_motor"] == k]
+        if len(rows) == 0:
+            continue
+        iso = rows["isolated_motor"].fillna(0).astype(int).where(~rows["false_alarm"], -1)
+        confusion[str(k)] = {("false alarm" if j == -1 else "none" if j == 0 else str(j)):
+                             int((iso == j).sum()) for j in (-1, 0, 1, 2, 3, 4)}
+    spin = survived_f["steady_spin_rate_rad_s"].astype(float).abs()
+    return {
+        "healthy_flights": len(healthy),
+        "healthy_flight_hours": hours,
+        "false_alarms_healthy": fa_h,
+        "false_alarms_per_flight_hour": (fa_h / hours) if hours > 0 else None,
+        "false_alarms_before_fault": fa_f,
+        "healthy_survival_rate": _rate(int((~healthy["crashed"]).sum()), len(healthy)),
+        "faulty_flights": len(faulty),
+        "missed_detections": missed,
+        "missed_detection_rate": _rate(missed, len(faulty)),
+        "detection_delay_p50_s": _q(delays, 0.5),
+        "detection_delay_p95_s": _q(delays, 0.95),
+        "detection_delay_max_s": float(delays.max()) if len(delays) else None,
+        "isolation_accuracy": _rate(iso_ok, len(det)),
+        "isolation_confusion": confusion,
+        "survival_rate": _rate(len(survived_f), len(faulty)),
+        "post_fault_rmse_p50_m": _q(survived_f["rmse_post_fault_m"], 0.5),
+        "post_fault_rmse_p95_m": _q(survived_f["rmse_post_fault_m"], 0.95),
+        "max_error_p95_m": _q(survived_f["max_error_post_fault_m"], 0.95),
+        "steady_spin_p50_rad_s": _q(spin, 0.5),
+        "max_spin_rad_s": float(survived_f["max_spin_rate_post_fault_rad_s"].max())
+        if len(survived_f) else None,
+    }
+
+
+def summarise(df) -> dict[str, Any]:
+    main = df[~df["sweep"]]
+    out: dict[str, Any] = {"flights": len(df), "pairs": {}, "sweep": []}
+    for (pair, path), g in main.groupby(["pair", "path"], sort=False):
+        out["pairs"][f"{pair} / {path}"] = pair_stats(g)
+    for (pair, th, pe), g in df[df["sweep"]].groupby(["pair", "threshold_rad", "persistence"],
+                                                      sort=False):
+        s = pair_stats(g)
+        out["sweep"].append({"setting": pair, "threshold_rad": float(th), "persistence": int(pe),
+                             "false_alarms_per_flight_hour": s["false_alarms_per_flight_hour"],
+                             "false_alarm_flights": s["false_alarms_healthy"],
+                             "detection_delay_p95_s": s["detection_delay_p95_s"],
+                             "missed_detection_rate": s["missed_detection_rate"]})
+    return out
+
+
+def _fig_delays(df, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    main = df[~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"]]
+    for pair, g in main.groupby("pair", sort=False):
+        d = g["detection_delay_s"].astype(float) * 1e3
+        if len(d):
+            ax.hist(d, bins=40, alpha=0.55, label=pair)
+    ax.set_xlabel("detection delay [ms]")
+    ax.set_ylabel("flights")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_rmse(df, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    main = df[~df["sweep"] & ~df["healthy"] & ~df["crashed"]]
+    for pair, g in main.groupby("pair", sort=False):
+        r = g["rmse_post_fault_m"].astype(float)
+        r = r[np.isfinite(r) & (r > 0)]
+        if len(r):
+            ax.hist(np.log10(r), bins=40, alpha=0.55, label=pair)
+    ax.set_xlabel("log10 post-fault RMSE [m] (survived flights)")
+    ax.set_ylabel("flights")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _fig_tradeoff(sweep: list[dict], path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for pe in sorted({s["persistence"] for s in sweep}):
+        pts = sorted((s for s in sweep if s["persistence"] == pe), key=lambda s: s["threshold_rad"])
+        x = [(s["detection_delay_p95_s"] or math.nan) * 1e3 for s in pts]
+        y = [s["false_alarms_per_flight_hour"] or 0.0 for s in pts]
+        ax.plot(x, y, "o-", label=f"persistence {pe}")
+        for xi, yi, s in zip(x, y, pts, strict=True):
+            ax.annotate(f"{s['threshold_rad']:g}", (xi, yi), fontsize=7,
+                        textcoords="offset points", xytext=(3, 3))
+    ax.set_xlabel("p95 detection delay [ms]")
+    ax.set_ylabel("false alarms per flight hour (healthy)")
+    ax.set_title("Threshold sweep (labels: sigma [rad])", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.12, top=0.92)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _f(v, nd: int = 3, scale: float = 1.0) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v * scale:.{nd}f}"
+
+
+def write_summary(df, out: Path, title: str, timing: dict[str, float] | None = None) -> dict:
+    """summary.json, figures and SUMMARY.md for a campaign's flights."""
+    s = summarise(df)
+    if timing:
+        s["timing"] = timing
+    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
+    figs = ["detection_delays.png", "post_fault_rmse.png"]
+    _fig_delays(df, out / figs[0])
+    _fig_rmse(df, out / figs[1])
+    if s["sweep"]:
+        _fig_tradeoff(s["sweep"], out / "threshold_tradeoff.png")
+        figs.append("threshold_tradeoff.png")
+    L = [f"# Campaign summary: {title}\n", f"{s['flights']} flights. Numbers below are from "
+         "`flights.parquet` (one row per flight); `summary.json` has them all.\n"]
+    if timing:
+        L.append(f"Run time: {timing['wall_s']:.1f} s wall for {timing['flights_run']} flights "
+                 f"run now ({timing['flights_per_s']:.1f} flights/s, "
+                 f"scheduler: {timing['scheduler']}).\n")
+    L.append("## Detection, isolation, survival\n")
+    L.append("| Pair / path | Healthy | False alarms | per flight hour | Faulty | Missed | "
+             "Delay p50 / p95 / max [ms] | Isolation correct | Survival | RMSE p50 / p95 [m] "
+             "| Spin p50 [rad/s] |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, p in s["pairs"].items():
+        L.append(
+            f"| {name} | {p['healthy_flights']} | {p['false_alarms_healthy']} | "
+            f"{_f(p['false_alarms_per_flight_hour'], 2)} | {p['faulty_flights']} | "
+            f"{p['missed_detections']} | {_f(p['detection_delay_p50_s'], 0, 1e3)} / "
+            f"{_f(p['detection_delay_p95_s'], 0, 1e3)} / {_f(p['detection_delay_max_s'], 0, 1e3)} "
+            f"| {_f(p['isolation_accuracy'], 2, 100)} % | {_f(p['survival_rate'], 1, 100)} % | "
+            f"{_f(p['post_fault_rmse_p50_m'])} / {_f(p['post_fault_rmse_p95_m'])} | "
+            f"{_f(p['steady_spin_p50_rad_s'], 1)} |")
+    L.append("")
+    L.append("## Isolation confusion (rows: lost motor; columns: isolated)\n")
+    for name, p in s["pairs"].items():
+        if not p["isolation_confusion"]:
+            continue
+        L.append(f"**{name}**\n")
+        cols = ["1", "2", "3", "4", "none", "false alarm"]
+        L.append("| lost \\ isolated | " + " | ".join(cols) + " |")
+        L.append("|---|" + "---|" * len(cols))
+        for k, row in p["isolation_confusion"].items():
+            L.append(f"| {k} | " + " | ".join(str(row.get(c, 0)) for c in cols) + " |")
+        L.append("")
+    if s["sweep"]:
+        L.append("## Threshold sweep\n")
+        L.append("| Setting | False alarm flights | per flight hour | Delay p95 [ms] | Missed |")
+        L.append("|---|---|---|---|---|")
+        for w in s["sweep"]:
+            L.append(f"| {w['setting']} | {w['false_alarm_flights']} | "
+                     f"{_f(w['false_alarms_per_flight_hour'], 2)} | "
+                     f"{_f(w['detection_delay_p95_s'], 0, 1e3)} | "
+                     f"{_f(w['missed_detection_rate'], 3)} |")
+        L.append("")
+    L.append("## Figures\n")
+    L.extend(f"![{f}]({f})" for f in figs)
+    L.append("")
+    (out / "SUMMARY.md").write_text("\n".join(L))
+    return s
