@@ -372,11 +372,34 @@ def run_chunk(spec_text: str, group_index: int, chunk: int, threads: int | None 
         m = dict(res.metrics)
         m.pop("wall_time_s")
         rows.append({**row, **m})
-    df = pd.DataFrame(rows)
+    df = _typed(pd.DataFrame(rows))
     df["quadftc_version"] = __version__
     df["spec_name"] = spec.campaign["name"]
     df["spec_digest"] = spec.digest
     df["campaign_seed"] = spec.campaign["seed"]
+    return df
+
+
+TEXT_COLUMNS = {"pair", "controller", "observer", "path", "crash_reason", "mode_after_switch"}
+BOOL_COLUMNS = {"healthy", "sweep", "detected", "false_alarm", "crashed"}
+INT_COLUMNS = {"group", "flight", "seed", "persistence"}
+
+
+def _typed(df):
+    """One dtype per column whatever a chunk holds (None -> NaN in numeric columns)."""
+    import pandas as pd
+
+    for c in df.columns:
+        if c in TEXT_COLUMNS:
+            df[c] = df[c].astype("string")
+        elif c in BOOL_COLUMNS:
+            df[c] = df[c].astype(bool)
+        elif c in INT_COLUMNS:
+            df[c] = df[c].astype("int64")
+        elif c == "isolation_correct":
+            df[c] = df[c].astype("boolean")
+        else:
+            df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
     return df
 
 

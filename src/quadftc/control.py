@@ -9,6 +9,7 @@ it switches two rotors off.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -73,6 +74,7 @@ W_V2 = 48
 N_WORK = 64
 
 
+@lru_cache(maxsize=16)
 def max_b1_norm(phi_max: float = TABLE2.phi, theta_max: float = TABLE2.theta, n: int = 61) -> float:
     """max ||B1(x1)||_2 over |phi| <= phi_max, |theta| <= theta_max (B1 = diag(R, W))."""
     best = 1.0  # ||R|| = 1

@@ -95,7 +95,8 @@ def _fig_delays(df, path: Path) -> None:
             ax.hist(d, bins=40, alpha=0.55, label=pair)
     ax.set_xlabel("detection delay [ms]")
     ax.set_ylabel("flights")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
     fig.savefig(path, dpi=100)
@@ -112,7 +113,8 @@ def _fig_rmse(df, path: Path) -> None:
             ax.hist(np.log10(r), bins=40, alpha=0.55, label=pair)
     ax.set_xlabel("log10 post-fault RMSE [m] (survived flights)")
     ax.set_ylabel("flights")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
     fig.savefig(path, dpi=100)
