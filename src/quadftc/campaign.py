@@ -136,7 +136,8 @@ SCHEMA: dict[str, dict[str, Any]] = {
               "observer_limits": _bool, "threshold_rad": _num(0, lo_open=True),
               "persistence": _int(1), "robust_mssc": _bool, "confirm_loss": _num(0, 1)},
     "sweep": {"pair": _text, "healthy_runs": _int(0), "faulty_runs": _int(0),
-              "thresholds_rad": _list(_num(0, lo_open=True)), "persistence": _list(_int(1))},
+              "thresholds_rad": _list(_num(0, lo_open=True)), "persistence": _list(_int(1)),
+              "confirm_loss": _list(_num(0, 1))},
 }
 REQUIRED = {"campaign": ("name", "seed", "duration_s", "healthy_runs", "faulty_runs"),
             "pairs": ("name", "controller", "observer")}
@@ -280,13 +281,15 @@ def _with_groups(spec: Spec) -> Spec:
                                 spec.campaign["faulty_runs"]))
     if spec.sweep is not None:
         base = next(p for p in spec.pairs if p.name == spec.sweep["pair"])
-        for th in spec.sweep["thresholds_rad"]:
-            for pe in spec.sweep["persistence"]:
-                pair = Pair(f"{base.name} sigma={th:g} N={pe}", base.controller, base.observer,
-                            base.observer_limits, th, pe, base.robust_mssc, base.confirm_loss)
-                groups.append(Group(len(groups), pair, spec.campaign["paths"][0], 0,
-                                    spec.sweep["healthy_runs"], spec.sweep["faulty_runs"],
-                                    sweep=True))
+        for cf in spec.sweep.get("confirm_loss", [base.confirm_loss]):
+            for th in spec.sweep["thresholds_rad"]:
+                for pe in spec.sweep["persistence"]:
+                    pair = Pair(f"{base.name} sigma={th:g} N={pe} confirm={cf:g}",
+                                base.controller, base.observer, base.observer_limits, th, pe,
+                                base.robust_mssc, cf)
+                    groups.append(Group(len(groups), pair, spec.campaign["paths"][0], 0,
+                                        spec.sweep["healthy_runs"], spec.sweep["faulty_runs"],
+                                        sweep=True))
     return Spec(spec.raw, spec.text, spec.campaign, spec.vehicle, spec.uncertainty,
                 spec.sensors, spec.wind, spec.faults, spec.pairs, spec.sweep, tuple(groups))
 

@@ -283,7 +283,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run
         for i in range(4):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
         if scheme == 3 and 0 < mode <= 4:
-            spin_control(y, pd, mode, rotor_est, model, spin, sst, dt, R, omega_raw)
+            spin_control(y, pd, mode, rotor_est, model, spin, sst, dt, R, W, omega_raw)
             u1, u2, u3, u4, _ = inputs_from_speeds(omega_raw, model)
             u[0], u[1], u[2], u[3] = u1, u2, u3, u4
         elif scheme == 2:

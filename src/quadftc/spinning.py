@@ -24,7 +24,21 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from ._jit import jit_inline
-from .model import E_P, E_PHI, E_PSI, E_Q, E_R, E_THETA, E_U, E_V, E_W, E_X, E_Y, E_Z
+from .model import (
+    E_P,
+    E_PHI,
+    E_PSI,
+    E_Q,
+    E_R,
+    E_THETA,
+    E_U,
+    E_V,
+    E_W,
+    E_X,
+    E_Y,
+    E_Z,
+    euler_matrices,
+)
 from .params import P_B, P_G, P_L, P_M, P_OMEGA_MAX, QuadParams
 
 N_GRID = 81  # spin-rate grid points of the gain table
@@ -198,29 +212,17 @@ N_SPIN_STATE = 7
 
 
 @jit_inline
-def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, omega_out):
+def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
     """Rotor commands [rad/s] for flight on the pair left after losing motor `lost`.
 
     y: sensed Euler state; pd: desired position; rotor: rotor-speed estimate
-    [rad/s]; sc: packed SpinConfig with gain tables; st: controller state; R:
+    [rad/s]; sc: packed SpinConfig with gain tables; st: controller state; R, W:
     3x3 scratch.
     """
     m, g, b, l = mp[P_M], mp[P_G], mp[P_B], mp[P_L]
     first = st[SS_INIT] < 0.5
     st[SS_INIT] = 1.0
-    phi, theta, psi = y[E_PHI], y[E_THETA], y[E_PSI]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, stt = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    R[0, 0] = ct * cp  # Eq. (12)
-    R[0, 1] = sf * stt * cp - cf * sp
-    R[0, 2] = cf * stt * cp + sf * sp
-    R[1, 0] = ct * sp
-    R[1, 1] = sf * stt * sp + cf * cp
-    R[1, 2] = cf * stt * sp - sf * cp
-    R[2, 0] = -stt
-    R[2, 1] = sf * ct
-    R[2, 2] = cf * ct
+    euler_matrices(y[E_PHI], y[E_THETA], y[E_PSI], R, W)  # Eq. (12)-(13)
 
     # Earth-frame position PID -> desired thrust vector f = m (a_des + g e_z).
     kp, kd, ki = sc[S_KP], sc[S_KD], sc[S_KI]

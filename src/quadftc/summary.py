@@ -75,10 +75,12 @@ def summarise(df) -> dict[str, Any]:
     out: dict[str, Any] = {"flights": len(df), "pairs": {}, "sweep": []}
     for (pair, path), g in main.groupby(["pair", "path"], sort=False):
         out["pairs"][f"{pair} / {path}"] = pair_stats(g)
-    for (pair, th, pe), g in df[df["sweep"]].groupby(["pair", "threshold_rad", "persistence"],
-                                                      sort=False):
+    sweep = df[df["sweep"]]
+    for (pair, th, pe, cf), g in sweep.groupby(["pair", "threshold_rad", "persistence",
+                                                "confirm_loss"], sort=False):
         s = pair_stats(g)
         out["sweep"].append({"setting": pair, "threshold_rad": float(th), "persistence": int(pe),
+                             "confirm_loss": float(cf),
                              "false_alarms_per_flight_hour": s["false_alarms_per_flight_hour"],
                              "false_alarm_flights": s["false_alarms_healthy"],
                              "detection_delay_p95_s": s["detection_delay_p95_s"],
@@ -123,11 +125,12 @@ def _fig_rmse(df, path: Path) -> None:
 
 def _fig_tradeoff(sweep: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    for pe in sorted({s["persistence"] for s in sweep}):
-        pts = sorted((s for s in sweep if s["persistence"] == pe), key=lambda s: s["threshold_rad"])
+    for pe, cf in sorted({(s["persistence"], s["confirm_loss"]) for s in sweep}):
+        pts = sorted((s for s in sweep if s["persistence"] == pe and s["confirm_loss"] == cf),
+                     key=lambda s: s["threshold_rad"])
         x = [(s["detection_delay_p95_s"] or math.nan) * 1e3 for s in pts]
         y = [s["false_alarms_per_flight_hour"] or 0.0 for s in pts]
-        ax.plot(x, y, "o-", label=f"persistence {pe}")
+        ax.plot(x, y, "o-", label=f"persistence {pe}, confirm {cf:g}")
         for xi, yi, s in zip(x, y, pts, strict=True):
             ax.annotate(f"{s['threshold_rad']:g}", (xi, yi), fontsize=7,
                         textcoords="offset points", xytext=(3, 3))
