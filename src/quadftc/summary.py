@@ -91,10 +91,12 @@ def summarise(df) -> dict[str, Any]:
 def _fig_delays(df, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     main = df[~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"]]
+    top = float(np.nanmax(main["detection_delay_s"].astype(float))) * 1e3 if len(main) else 1.0
+    bins = np.linspace(0.0, max(top, 1.0) * 1.05, 80)
     for pair, g in main.groupby("pair", sort=False):
         d = g["detection_delay_s"].astype(float) * 1e3
         if len(d):
-            ax.hist(d, bins=40, alpha=0.55, label=pair)
+            ax.hist(d, bins=bins, alpha=0.55, label=pair)
     ax.set_xlabel("detection delay [ms]")
     ax.set_ylabel("flights")
     if ax.get_legend_handles_labels()[0]:
