@@ -152,7 +152,7 @@ def _f(v, nd: int = 3, scale: float = 1.0) -> str:
     return f"{v * scale:.{nd}f}"
 
 
-def write_summary(df, out: Path, title: str, timing: dict[str, float] | None = None) -> dict:
+def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = None) -> dict:
     """summary.json, figures and SUMMARY.md for a campaign's flights."""
     s = summarise(df)
     if timing:
