@@ -42,6 +42,7 @@ from .model import (
 from .params import P_B, P_G, P_L, P_M, P_OMEGA_MAX, QuadParams
 
 N_GRID = 81  # spin-rate grid points of the gain table
+INT_BAND_M = 0.1  # the position integrator runs only within this error [m]
 N_Z = 5  # reduced state: p, q, h1, h2, tau (torque of the remaining pair)
 
 
@@ -207,8 +208,8 @@ def pack_spin(model: QuadParams, cfg: SpinConfig) -> np.ndarray:
 
 
 # Controller state slots (its own array).
-SS_INIT, SS_PD, SS_INT = 0, 1, 4
-N_SPIN_STATE = 7
+SS_INIT, SS_PD, SS_INT, SS_PDD = 0, 1, 4, 7
+N_SPIN_STATE = 10
 
 
 @jit_inline
@@ -232,11 +233,17 @@ def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
         vel = R[i, 0] * y[E_U] + R[i, 1] * y[E_V] + R[i, 2] * y[E_W]
         if first:
             st[SS_PD + i] = pd[i]
+            st[SS_PDD + i] = 0.0
+        # Path velocity and acceleration by backward differences (the path is noise-free).
         pd_dot = (pd[i] - st[SS_PD + i]) / dt
+        pd_ddot = (pd_dot - st[SS_PDD + i]) / dt
+        pd_ddot = min(5.0, max(-5.0, pd_ddot))  # the corner of the path is a velocity jump
         st[SS_PD + i] = pd[i]
+        st[SS_PDD + i] = pd_dot
         e = pd[i] - pos[i]
-        st[SS_INT + i] = min(1.0, max(-1.0, st[SS_INT + i] + dt * e))
-        a = kp * e + kd * (pd_dot - vel) + ki * st[SS_INT + i]
+        if abs(e) < INT_BAND_M:  # conditional integration: no wind-up in the transient
+            st[SS_INT + i] = min(1.0, max(-1.0, st[SS_INT + i] + dt * e))
+        a = pd_ddot + kp * e + kd * (pd_dot - vel) + ki * st[SS_INT + i]
         if i == 0:
             fx = m * a
         elif i == 1:
