@@ -167,3 +167,13 @@ def test_dask_local_cluster_matches_the_default_path(tmp_path):
     pd.testing.assert_frame_equal(local, remote)
     assert np.isfinite(remote["sim_time_s"]).all()
     assert Path(tmp_path / "dask" / "flights.parquet").exists()
+
+
+def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(spec_text(healthy=1, faulty=0))
+    rc = main(["campaign", str(p), "--out", str(tmp_path / "o"),
+               "--scheduler", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "tcp://127.0.0.1:9" in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()

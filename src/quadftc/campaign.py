@@ -21,7 +21,6 @@ import os
 import sys
 import time
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -480,24 +479,20 @@ def run_local(spec: Spec, out: Path, todo: list[tuple[int, int]], progress: Prog
 
 
 def run_dask(spec: Spec, out: Path, todo: list[tuple[int, int]], progress: Progress,
-             address: str, connect: Callable | None = None) -> None:
+             client) -> None:
     """One Dask task per chunk; the client writes each chunk as it completes."""
-    from distributed import Client, as_completed
+    from distributed import as_completed
 
-    client = connect(address) if connect else Client(address, timeout="20s")
-    try:
-        nthreads = client.nthreads()
-        per_task = max(1, min(nthreads.values()) if nthreads else 1)
-        futures = {client.submit(run_chunk, spec.text, g, c, per_task, pure=False,
-                                 key=f"quadftc-{spec.digest}-g{g}-c{c}"): (g, c)
-                   for g, c in todo}
-        for fut in as_completed(futures):
-            g, c = futures[fut]
-            df = fut.result()
-            _write_chunk(df, _chunk_path(out, g, c))
-            progress.update(len(df))
-    finally:
-        client.close()
+    nthreads = client.nthreads()
+    per_task = max(1, min(nthreads.values()) if nthreads else 1)
+    futures = {client.submit(run_chunk, spec.text, g, c, per_task, pure=False,
+                             key=f"quadftc-{spec.digest}-g{g}-c{c}"): (g, c)
+               for g, c in todo}
+    for fut in as_completed(futures):
+        g, c = futures[fut]
+        df = fut.result()
+        _write_chunk(df, _chunk_path(out, g, c))
+        progress.update(len(df))
 
 
 def collect(spec: Spec, out: Path):
@@ -514,14 +509,27 @@ def collect(spec: Spec, out: Path):
 
 def run_campaign(spec: Spec, out: Path, scheduler: str | None = None,
                  stream=sys.stderr) -> Any:
-    """Run (or resume) a campaign into out; returns the flights table."""
-    todo = prepare_out(spec, out)
-    total_f = sum(g.n for g in spec.groups)
-    done_f = total_f - sum(_flights_in(spec, g, c) for g, c in todo)
-    progress = Progress(len(chunks(spec)), total_f, len(chunks(spec)) - len(todo), done_f, stream)
-    if todo:
-        if scheduler:
-            run_dask(spec, out, todo, progress, scheduler)
-        else:
-            run_local(spec, out, todo, progress)
+    """Run (or resume) a campaign into out; returns the flights table.
+
+    With a scheduler address the chunks run as Dask tasks; the scheduler is reached
+    before anything is written."""
+    client = None
+    if scheduler:
+        from distributed import Client
+
+        client = Client(scheduler, timeout="10s")
+    try:
+        todo = prepare_out(spec, out)
+        total_f = sum(g.n for g in spec.groups)
+        done_f = total_f - sum(_flights_in(spec, g, c) for g, c in todo)
+        n_chunks = len(chunks(spec))
+        progress = Progress(n_chunks, total_f, n_chunks - len(todo), done_f, stream)
+        if todo:
+            if client is not None:
+                run_dask(spec, out, todo, progress, client)
+            else:
+                run_local(spec, out, todo, progress)
+    finally:
+        if client is not None:
+            client.close()
     return collect(spec, out)

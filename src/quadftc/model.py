@@ -262,11 +262,3 @@ def rate_model(xe, k0, u2, u3, u4, om, p):
     return (((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix,
             ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy,
             ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz)
-
-
-def hover_state(hover_speed: float) -> np.ndarray:
-    """Plant state at rest at the origin, level, rotors at hover speed."""
-    x = np.zeros(NX)
-    x[X_QUAT] = 1.0
-    x[X_ROTOR:] = hover_speed
-    return x

@@ -261,10 +261,8 @@ def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
     # Reduced attitude: the desired thrust direction seen in the body, n_b = R^T n_des.
     h1 = R[0, 0] * nx + R[1, 0] * ny + R[2, 0] * nz
     h2 = R[0, 1] * nx + R[1, 1] * ny + R[2, 1] * nz
-    h3 = R[0, 2] * nx + R[1, 2] * ny + R[2, 2] * nz
     # Collective thrust: keep the vertical component m (a_z + g) with the present tilt.
     thrust = fz / max(R[2, 2], 0.5)
-    _ = h3
 
     # Gains scheduled on the sensed spin rate (linear interpolation in the table).
     r = y[E_R]
