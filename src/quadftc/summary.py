@@ -88,16 +88,18 @@ def summarise(df) -> dict[str, Any]:
     return out
 
 
-def _fig_delays(df, path: Path) -> None:
+def _fig_hist(df, column: str, xlabel: str, path: Path, transform, rows) -> None:
+    """Histogram of one column per pair (shared bins), for the selected rows."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    main = df[~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"]]
-    top = float(np.nanmax(main["detection_delay_s"].astype(float))) * 1e3 if len(main) else 1.0
-    bins = np.linspace(0.0, max(top, 1.0) * 1.05, 80)
-    for pair, g in main.groupby("pair", sort=False):
-        d = g["detection_delay_s"].astype(float) * 1e3
-        if len(d):
-            ax.hist(d, bins=bins, alpha=0.55, label=pair)
-    ax.set_xlabel("detection delay [ms]")
+    sel = df[rows]
+    vals = {pair: transform(g[column].astype(float).to_numpy())
+            for pair, g in sel.groupby("pair", sort=False)}
+    allv = np.concatenate([v for v in vals.values() if v.size] or [np.zeros(1)])
+    bins = np.linspace(float(allv.min()), float(allv.max()) + 1e-9, 80)
+    for pair, v in vals.items():
+        if v.size:
+            ax.hist(v, bins=bins, alpha=0.55, label=pair)
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("flights")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
@@ -105,24 +107,22 @@ def _fig_delays(df, path: Path) -> None:
     fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _finite(v: np.ndarray) -> np.ndarray:
+    return v[np.isfinite(v)]
+
+
+def _fig_delays(df, path: Path) -> None:
+    _fig_hist(df, "detection_delay_s", "detection delay [ms]", path,
+              lambda v: _finite(v) * 1e3,
+              ~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"])
 
 
 def _fig_rmse(df, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(7, 4))
-    main = df[~df["sweep"] & ~df["healthy"] & ~df["crashed"]]
-    for pair, g in main.groupby("pair", sort=False):
-        r = g["rmse_post_fault_m"].astype(float)
-        r = r[np.isfinite(r) & (r > 0)]
-        if len(r):
-            ax.hist(np.log10(r), bins=40, alpha=0.55, label=pair)
-    ax.set_xlabel("log10 post-fault RMSE [m] (survived flights)")
-    ax.set_ylabel("flights")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _fig_hist(df, "rmse_post_fault_m", "log10 post-fault RMSE [m] (survived flights)", path,
+              lambda v: np.log10(_finite(v)[_finite(v) > 0]),
+              ~df["sweep"] & ~df["healthy"] & ~df["crashed"])
 
 
 def _fig_tradeoff(sweep: list[dict], path: Path) -> None:
