@@ -362,7 +362,8 @@ def run_chunk(spec_text: str, group_index: int, chunk: int, threads: int | None 
     if threads is not None:
         import numba
 
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(threads, most)))
     spec = parse_spec(spec_text)
     g = spec.groups[group_index]
     size = spec.campaign["chunk_size"]

@@ -166,8 +166,8 @@ def gain_table(prm: QuadParams, lost: int, cfg: SpinConfig) -> tuple[np.ndarray,
     cap = 10.0 * np.median(norms[ok])
     ok &= norms <= cap
     good = np.flatnonzero(ok)
-    for i in np.flatnonzero(~ok):
-        K[i] = K[good[np.argmin(np.abs(good - i))]]
+    for bad in np.flatnonzero(~ok):
+        K[bad] = K[good[np.argmin(np.abs(good - bad))]]
     return rs, K
 
 

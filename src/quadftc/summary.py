@@ -95,7 +95,7 @@ def _fig_hist(df, column: str, xlabel: str, path: Path, transform, rows) -> None
     vals = {pair: transform(g[column].astype(float).to_numpy())
             for pair, g in sel.groupby("pair", sort=False)}
     allv = np.concatenate([v for v in vals.values() if v.size] or [np.zeros(1)])
-    bins = np.linspace(float(allv.min()), float(allv.max()) + 1e-9, 80)
+    bins = np.linspace(float(allv.min()), float(allv.max()) + 1e-9, 80).tolist()
     for pair, v in vals.items():
         if v.size:
             ax.hist(v, bins=bins, alpha=0.55, label=pair)
