@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -89,3 +90,11 @@ def test_real_process_exit_status_and_no_traceback(tmp_path):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_example_script_runs():
+    root = Path(__file__).parents[1]
+    p = subprocess.run([sys.executable, "examples/lose_a_motor.py"], capture_output=True,
+                       text=True, check=False, cwd=root)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.count("flew 50 s") == 4 and p.stdout.count("lost (flip") == 4
