@@ -124,6 +124,10 @@ class SpinConfig:
     (p, q), (h1, h2), tau and tau_cmd. kp [1/s^2], kd [1/s], ki [1/s^3]: earth-
     frame position PID. tilt_max [rad] of the commanded thrust direction.
     r_max [rad/s]: the gain table covers spin rates in [-r_max, r_max].
+    boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] (the recovery
+    right after the switch), the pair runs at least at this fraction of its
+    maximum thrust: faster rotors carry more momentum, and the gyroscopic
+    coupling through which the one torque axis damps the other grows with it.
     """
 
     q_rate: float = 1.1
@@ -135,6 +139,8 @@ class SpinConfig:
     ki: float = 0.8
     tilt_max: float = 0.8
     r_max: float = 60.0
+    boost: float = 0.8
+    boost_rate: float = 5.0
 
     def __post_init__(self) -> None:
         for k, v in self.__dict__.items():
@@ -182,8 +188,8 @@ def uncontrollable_spin(prm: QuadParams, lost: int) -> float:
 
 
 # Packed layout: gains, then the two gain tables (pair 2-4, pair 1-3), then the grid.
-(S_KP, S_KD, S_KI, S_TILT) = range(4)
-S_GRID = 4
+(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE) = range(6)
+S_GRID = 6
 S_TABLE_24 = S_GRID + N_GRID
 S_TABLE_13 = S_TABLE_24 + N_GRID * N_Z
 N_SPIN = S_TABLE_13 + N_GRID * N_Z
@@ -193,6 +199,7 @@ N_SPIN = S_TABLE_13 + N_GRID * N_Z
 def _packed(model: QuadParams, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
+    out[S_BOOST], out[S_BOOST_RATE] = cfg.boost, cfg.boost_rate
     rs, k24 = gain_table(model, 1, cfg)
     _, k13 = gain_table(model, 2, cfg)
     out[S_GRID:S_GRID + N_GRID] = rs
@@ -284,6 +291,10 @@ def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
     for k in range(N_Z):
         gk = (1.0 - wgt) * sc[base + j * N_Z + k] + wgt * sc[base + (j + 1) * N_Z + k]
         tau_cmd -= gk * z[k]
+    # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
+    rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
+    if rate > sc[S_BOOST_RATE]:
+        thrust = max(thrust, sc[S_BOOST] * 2.0 * b * mp[P_OMEGA_MAX] ** 2)
     # Pair allocation: T_lo + T_hi = thrust, l (T_hi - T_lo) = tau_cmd.
     t_hi = 0.5 * (thrust + tau_cmd / l)
     t_lo = 0.5 * (thrust - tau_cmd / l)
