@@ -124,8 +124,8 @@ class SpinConfig:
     (p, q), (h1, h2), tau and tau_cmd. kp [1/s^2], kd [1/s], ki [1/s^3]: earth-
     frame position PID. tilt_max [rad] of the commanded thrust direction.
     r_max [rad/s]: the gain table covers spin rates in [-r_max, r_max].
-    boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] (the recovery
-    right after the switch), the pair runs at least at this fraction of its
+    boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
+    boost_time [s] of the switch (the recovery), the pair runs at least at this fraction of its
     maximum thrust: faster rotors carry more momentum, and the gyroscopic
     coupling through which the one torque axis damps the other grows with it.
     """
@@ -141,6 +141,7 @@ class SpinConfig:
     r_max: float = 60.0
     boost: float = 0.8
     boost_rate: float = 5.0
+    boost_time: float = 1.0
 
     def __post_init__(self) -> None:
         for k, v in self.__dict__.items():
@@ -188,8 +189,8 @@ def uncontrollable_spin(prm: QuadParams, lost: int) -> float:
 
 
 # Packed layout: gains, then the two gain tables (pair 2-4, pair 1-3), then the grid.
-(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE) = range(6)
-S_GRID = 6
+(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME) = range(7)
+S_GRID = 7
 S_TABLE_24 = S_GRID + N_GRID
 S_TABLE_13 = S_TABLE_24 + N_GRID * N_Z
 N_SPIN = S_TABLE_13 + N_GRID * N_Z
@@ -199,7 +200,7 @@ N_SPIN = S_TABLE_13 + N_GRID * N_Z
 def _packed(model: QuadParams, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
-    out[S_BOOST], out[S_BOOST_RATE] = cfg.boost, cfg.boost_rate
+    out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     rs, k24 = gain_table(model, 1, cfg)
     _, k13 = gain_table(model, 2, cfg)
     out[S_GRID:S_GRID + N_GRID] = rs
@@ -215,8 +216,8 @@ def pack_spin(model: QuadParams, cfg: SpinConfig) -> np.ndarray:
 
 
 # Controller state slots (its own array).
-SS_INIT, SS_PD, SS_INT, SS_PDD = 0, 1, 4, 7
-N_SPIN_STATE = 10
+SS_INIT, SS_PD, SS_INT, SS_PDD, SS_AGE = 0, 1, 4, 7, 10
+N_SPIN_STATE = 11
 
 
 @jit_inline
@@ -230,6 +231,7 @@ def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
     m, g, b, l = mp[P_M], mp[P_G], mp[P_B], mp[P_L]
     first = st[SS_INIT] < 0.5
     st[SS_INIT] = 1.0
+    st[SS_AGE] = 0.0 if first else st[SS_AGE] + dt  # time since the switch [s]
     euler_matrices(y[E_PHI], y[E_THETA], y[E_PSI], R, W)  # Eq. (12)-(13)
 
     # Earth-frame position PID -> desired thrust vector f = m (a_des + g e_z).
@@ -293,7 +295,7 @@ def spin_control(y, pd, lost, rotor, mp, sc, st, dt, R, W, omega_out):
         tau_cmd -= gk * z[k]
     # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
     rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
-    if rate > sc[S_BOOST_RATE]:
+    if rate > sc[S_BOOST_RATE] and st[SS_AGE] < sc[S_BOOST_TIME]:
         thrust = max(thrust, sc[S_BOOST] * 2.0 * b * mp[P_OMEGA_MAX] ** 2)
     # Pair allocation: T_lo + T_hi = thrust, l (T_hi - T_lo) = tau_cmd.
     t_hi = 0.5 * (thrust + tau_cmd / l)
