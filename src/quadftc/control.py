@@ -29,16 +29,13 @@ from .model import (
     E_Y,
     E_Z,
     euler_matrices,
+    rate_model,
 )
 from .params import (
     P_G,
-    P_GYRO,
     P_IX,
     P_IY,
     P_IZ,
-    P_JTP,
-    P_KR_LIN,
-    P_KR_QUAD,
     P_M,
     TABLE2,
 )
@@ -202,7 +199,7 @@ def desired_rate(cs, k, value, tau, dt, first):
 def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
     """MSSC of Eq. (23)-(29); inputs written into u (4). wk: (N_WORK) scratch."""
     m, g = mp[P_M], mp[P_G]
-    Ix, Iy, Iz, Jtp = mp[P_IX], mp[P_IY], mp[P_IZ], mp[P_JTP] * mp[P_GYRO]
+    Ix, Iy, Iz = mp[P_IX], mp[P_IY], mp[P_IZ]
     k1, k2, k3, k4 = cc[C_K1], cc[C_K2], cc[C_K3], cc[C_K4]
     bl, tau = cc[C_BOUNDARY], cc[C_TAU]
     first = cs[CS_INIT] < 0.5
@@ -255,11 +252,8 @@ def mssc_control(y, pd, rotor, mp, cc, cs, dt, R, W, wk, u):
                                                         dt, first)
 
     # Eq. (23): f2 of the body-frame model (Eq. 8) without inputs.
-    yaw_drag = mp[P_KR_LIN] * rr + mp[P_KR_QUAD] * rr * abs(rr)
     f2w = (uu * qr - vv * pr) - g * ct * cf
-    f2p = (Iy - Iz) / Ix * qr * rr - Jtp / Ix * qr * om
-    f2q = (Iz - Ix) / Iy * pr * rr + Jtp / Iy * pr * om
-    f2r = (Ix - Iy) / Iz * pr * qr - yaw_drag / Iz
+    f2p, f2q, f2r = rate_model(y, 0, 0.0, 0.0, 0.0, om, mp)
     x2 = (uu, vv, ww, pr, qr, rr)
     for i in range(2, 6):
         s2 = x2[i] - wk[W_X2D + i]

@@ -216,6 +216,17 @@ def rk4_step(x, omega_cmd, eff, wind, p, dt, k1, k2, k3, k4, xt):
         x[i] /= nq
 
 
+@jit_inline
+def rate_model(xe, k0, u2, u3, u4, om, p):
+    """Rate rows of Eq. (8) (with body yaw drag): (p', q', r') [rad/s^2] at xe[k0:]."""
+    Ix, Iy, Iz, Jtp = p[P_IX], p[P_IY], p[P_IZ], p[P_JTP] * p[P_GYRO]
+    pr, qr, rr = xe[k0 + E_P], xe[k0 + E_Q], xe[k0 + E_R]
+    yaw_drag = p[P_KR_LIN] * rr + p[P_KR_QUAD] * rr * abs(rr)
+    return (((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix,
+            ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy,
+            ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz)
+
+
 @jit
 def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, p):
     """Eq. (16): f(x) + G(x) u of the Euler-angle model, as a 12-tuple.
@@ -225,7 +236,6 @@ def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, p):
     model parameters (zero in the paper preset, so Eq. (16) is exact there).
     """
     m, g = p[P_M], p[P_G]
-    Ix, Iy, Iz, Jtp = p[P_IX], p[P_IY], p[P_IZ], p[P_JTP] * p[P_GYRO]
     u, v, w = xe[k0 + E_U], xe[k0 + E_V], xe[k0 + E_W]
     phi, pr, theta = xe[k0 + E_PHI], xe[k0 + E_P], xe[k0 + E_THETA]
     qr, psi, rr = xe[k0 + E_Q], xe[k0 + E_PSI], xe[k0 + E_R]
@@ -246,19 +256,5 @@ def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, p):
     thetadot = cf * qr - sf * rr
     psidot = (sf * qr + cf * rr) / ct
     # Eq. (8), rotational, plus body yaw drag.
-    pdot = ((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix
-    qdot = ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy
-    yaw_drag = p[P_KR_LIN] * rr + p[P_KR_QUAD] * rr * abs(rr)
-    rdot = ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz
+    pdot, qdot, rdot = rate_model(xe, k0, u2, u3, u4, om, p)
     return (xdot, udot, ydot, vdot, zdot, wdot, phidot, pdot, thetadot, qdot, psidot, rdot)
-
-
-@jit
-def rate_model(xe, k0, u2, u3, u4, om, p):
-    """Rate rows of Eq. (8) (with body yaw drag): (p', q', r') [rad/s^2] at xe[k0:]."""
-    Ix, Iy, Iz, Jtp = p[P_IX], p[P_IY], p[P_IZ], p[P_JTP] * p[P_GYRO]
-    pr, qr, rr = xe[k0 + E_P], xe[k0 + E_Q], xe[k0 + E_R]
-    yaw_drag = p[P_KR_LIN] * rr + p[P_KR_QUAD] * rr * abs(rr)
-    return (((Iy - Iz) * qr * rr - Jtp * qr * om + u2) / Ix,
-            ((Iz - Ix) * pr * rr + Jtp * pr * om + u3) / Iy,
-            ((Ix - Iy) * pr * qr + u4 - yaw_drag) / Iz)
