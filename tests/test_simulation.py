@@ -99,3 +99,24 @@ def test_bad_scenarios_refused():
         Fault(1, 1.0, 1.5)
     with pytest.raises(ValueError, match="motor"):
         Fault(5, 1.0)
+
+
+def test_packed_arrays_have_their_documented_layout():
+    from quadftc.control import N_CONTROL
+    from quadftc.detection import N_DETECTOR
+    from quadftc.disturbances import N_WIND
+    from quadftc.faults import N_FAULT
+    from quadftc.observer import N_OBSERVER
+    from quadftc.params import N_PARAMS
+    from quadftc.sensors import N_SENSOR
+    from quadftc.simulation import N_RUN
+    from quadftc.spinning import N_SPIN
+    from quadftc.supervision import N_SUPERVISOR
+
+    pk = Scenario(scheme="spin").pack()
+    sizes = {"plant": N_PARAMS, "model": N_PARAMS, "fault": N_FAULT, "sensors": N_SENSOR,
+             "observer": N_OBSERVER, "detector": N_DETECTOR, "control": N_CONTROL,
+             "spin": N_SPIN, "wind": N_WIND, "supervisor": N_SUPERVISOR, "run": N_RUN}
+    for name, n in sizes.items():
+        assert getattr(pk, name).shape == (n,), name
+    assert Scenario(scheme="aftc").pack().spin.shape == (N_SPIN,)

@@ -467,6 +467,12 @@ def prepare_out(spec: Spec, out: Path) -> list[tuple[int, int]]:
     return [(g, c) for g, c in chunks(spec) if not _chunk_path(out, g, c).exists()]
 
 
+def pending_flights(spec: Spec, out: Path) -> int:
+    """Flights whose chunk is not yet on disk in out (all of them for a new folder)."""
+    return sum(_flights_in(spec, g, c) for g, c in chunks(spec)
+               if not _chunk_path(out, g, c).exists())
+
+
 def _flights_in(spec: Spec, g: int, c: int) -> int:
     size = spec.campaign["chunk_size"]
     return min(spec.groups[g].n, (c + 1) * size) - c * size

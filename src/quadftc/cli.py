@@ -252,7 +252,7 @@ def _cmd_campaign(a: argparse.Namespace) -> int:
                          "pip install 'quadftc[campaign]'") from None
     import time
 
-    from .campaign import SpecError, load_spec, run_campaign
+    from .campaign import SpecError, load_spec, pending_flights, run_campaign
     from .summary import write_summary
 
     try:
@@ -262,7 +262,7 @@ def _cmd_campaign(a: argparse.Namespace) -> int:
     out = _check_out(a.out)
     t0 = time.perf_counter()
     try:
-        before = len(list((out / "chunks").glob("*.parquet"))) if (out / "chunks").exists() else 0
+        ran = pending_flights(spec, out)
         df = run_campaign(spec, out, a.scheduler)
     except SpecError as e:
         raise InputError(str(e)) from None
@@ -271,12 +271,10 @@ def _cmd_campaign(a: argparse.Namespace) -> int:
             raise InputError(f"cannot reach the Dask scheduler {a.scheduler!r}: {e}") from None
         raise
     wall = time.perf_counter() - t0
-    size = spec.campaign["chunk_size"]
-    ran = max(0, len(df) - before * size) if before else len(df)
     timing = {"wall_s": wall, "flights_run": int(ran), "flights_per_s": ran / wall if wall else 0,
               "scheduler": a.scheduler or "local cores"}
     s = write_summary(df, out, spec.campaign["name"], timing)
-    print(f"quadftc campaign: {len(df)} flights ({s['flights']} in the table), {wall:.1f} s "
+    print(f"quadftc campaign: {ran} flights run, {s['flights']} in the table, {wall:.1f} s "
           f"-> {out / 'SUMMARY.md'}")
     return 0
 

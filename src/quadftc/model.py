@@ -40,6 +40,8 @@ X_POS, X_VEL, X_QUAT, X_RATE, X_ROTOR = 0, 3, 6, 10, 13
 NE = 12
 E_X, E_U, E_Y, E_V, E_Z, E_W, E_PHI, E_P, E_THETA, E_Q, E_PSI, E_R = range(12)
 
+LIFTOFF_Z = 0.05  # [m] above the take-off point the vehicle is airborne
+
 # Rotor spin directions of Eq. (9): Omega = O1 - O2 + O3 - O4 (+1 = about +z_b).
 SPIN = np.array([1.0, -1.0, 1.0, -1.0])
 
@@ -56,6 +58,20 @@ def rotation_matrix(w, x, y, z, R):
     R[2, 0] = 2 * (x * z - w * y)
     R[2, 1] = 2 * (y * z + w * x)
     R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@jit_inline
+def ground_support(x, airborne):
+    """The vehicle starts at rest on the ground (z = 0): until it has climbed
+    LIFTOFF_Z the ground holds it (z >= 0, no downward speed). Returns airborne."""
+    if airborne:
+        return True
+    if x[2] > LIFTOFF_Z:
+        return True
+    if x[2] < 0.0:
+        x[2] = 0.0
+        x[5] = max(x[5], 0.0)
+    return False
 
 
 @jit

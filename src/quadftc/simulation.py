@@ -64,6 +64,7 @@ from .model import (
     E_THETA,
     NE,
     NX,
+    ground_support,
     inputs_from_speeds,
     quat_to_euler,
     rk4_step,
@@ -87,7 +88,6 @@ R_DT, R_DURATION, R_LOG_EVERY, R_PATH, R_HOVER = range(5)
 N_RUN = 5
 
 GROUND_Z = -0.05  # [m] below the take-off point, once airborne, counts as ground contact
-LIFTOFF_Z = 0.05  # [m] above the take-off point the vehicle is airborne
 MAX_SPEED = 100.0  # [m/s] beyond this the run has diverged
 MAX_RATE = 1000.0  # [rad/s]
 MAX_DIST = 1000.0  # [m]
@@ -337,12 +337,7 @@ def run_core(plant, model, fault, sens, obs, det, ctrl, spin, wind_cfg, sup, run
 
         wind_step(wind_cfg, gust, dt, rng, wind)
         rk4_step(x, omega_cmd, eff, wind, plant, dt, k1, k2, k3, k4, xt)
-        if not airborne:
-            if x[2] > LIFTOFF_Z:
-                airborne = True
-            elif x[2] < 0.0:  # resting on the ground before lift-off: it holds the vehicle
-                x[2] = 0.0
-                x[5] = max(x[5], 0.0)
+        airborne = ground_support(x, airborne)
         code = _crash_code(x)
         if code > 0:
             mt[M_CRASH] = code
