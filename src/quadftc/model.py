@@ -31,8 +31,6 @@ from .params import (
     P_KR_QUAD,
     P_L,
     P_M,
-    P_OMEGA_MAX,
-    P_OMEGA_MIN,
 )
 
 NX = 17
@@ -41,9 +39,6 @@ NE = 12
 E_X, E_U, E_Y, E_V, E_Z, E_W, E_PHI, E_P, E_THETA, E_Q, E_PSI, E_R = range(12)
 
 LIFTOFF_Z = 0.05  # [m] above the take-off point the vehicle is airborne
-
-# Rotor spin directions of Eq. (9): Omega = O1 - O2 + O3 - O4 (+1 = about +z_b).
-SPIN = np.array([1.0, -1.0, 1.0, -1.0])
 
 
 @jit
@@ -140,13 +135,6 @@ def inputs_of(o1, o2, o3, o4, p):
     u3 = b * l * (s3 - s1)
     u4 = d * (-s1 + s2 - s3 + s4)
     return u1, u2, u3, u4, o1 - o2 + o3 - o4
-
-
-@jit
-def clip_command(omega_cmd, p, out):
-    """Rotor speed commands clipped to the motor range [omega_min, omega_max]."""
-    for i in range(4):
-        out[i] = min(p[P_OMEGA_MAX], max(p[P_OMEGA_MIN], omega_cmd[i]))
 
 
 @jit
