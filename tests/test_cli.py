@@ -181,7 +181,8 @@ def test_controller_flag_changes_the_outcome(tmp_path):
     m_aftc, scn, _ = run(tmp_path, "--controller", "aftc", *args)
     m_spin, scn2, _ = run(tmp_path, "--controller", "spin", *args, name="s")
     assert scn["scheme"] == "aftc" and scn2["scheme"] == "spin"
-    assert m_aftc["crash_reason"] == "flip" and not m_spin["crashed"]
+    assert m_aftc["crash_reason"] == "ground" and m_aftc["flip_time_s"] is not None
+    assert not m_spin["crashed"] and m_spin["flip_time_s"] is None
 
 
 def test_observer_flags(tmp_path):
@@ -315,4 +316,4 @@ def test_example_script_runs():
     p = subprocess.run([sys.executable, "examples/lose_a_motor.py"], capture_output=True,
                        text=True, check=False, cwd=ROOT)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.count("flew 50 s") == 4 and p.stdout.count("lost (flip") == 4
+    assert p.stdout.count("flew 50 s") == 4 and p.stdout.count("lost (ground") == 4

@@ -84,9 +84,9 @@ def test_persistence_needs_consecutive_samples():
     ds = np.zeros(N_DET_STATE)
     vp = PAPER.pack()
     for t, r in enumerate([0.05, 0.05, 0.0, 0.05, 0.05]):
-        detector_step(ds, 0.0, r, float(t), dc, vp)
+        detector_step(ds, 0.0, r, np.zeros(4), float(t), dc, vp)
     assert ds[DS_DETECTED] == 0
-    detector_step(ds, 0.0, 0.05, 5.0, dc, vp)
+    detector_step(ds, 0.0, 0.05, np.zeros(4), 5.0, dc, vp)
     assert ds[DS_DETECTED] == 1 and ds[DS_TIME] == 5.0 and ds[DS_MOTOR] == 1
 
 

@@ -28,7 +28,8 @@ from quadftc.metrics import (
 DT = 0.1
 
 
-def run(errs, alt=None, yaw=None, fault_t=2.0, has_fault=True, limit=None, duration=None):
+def run(errs, alt=None, yaw=None, fault_t=2.0, has_fault=True, limit=None, duration=None,
+        tilt=None):
     """Feed a constructed trajectory (one value per tick of DT) to the accumulator."""
     n = len(errs)
     duration = n * DT if duration is None else duration
@@ -37,7 +38,8 @@ def run(errs, alt=None, yaw=None, fault_t=2.0, has_fault=True, limit=None, durat
     for i in range(n):
         t = i * DT
         metrics_update(mt, t, DT, errs[i], 0.0 if alt is None else alt[i],
-                       0.0 if yaw is None else yaw[i], fault_t, has_fault,
+                       0.0 if yaw is None else yaw[i],
+                       1.0 if tilt is None else math.cos(math.radians(tilt[i])), fault_t, has_fault,
                        False if limit is None else limit[i], duration)
     mt[M_T_END] = duration
     return mt
@@ -137,3 +139,13 @@ def test_json_never_holds_nan():
     assert m["rmse_pre_fault_m"] is None and m["max_abs_yaw_rate_rad_s"] is None
     text = json.dumps(m, allow_nan=False)  # raises on NaN or infinity
     assert "NaN" not in text
+
+
+def test_flip_is_the_first_tick_past_90_degrees_and_max_tilt_is_kept():
+    errs = [0.0] * 6
+    m = as_dict(run(errs, tilt=[0.0, 30.0, 89.0, 91.0, 170.0, 20.0]))
+    assert m["flip_time_s"] == pytest.approx(0.3)
+    assert m["max_tilt_deg"] == pytest.approx(170.0)
+    assert not m["crashed"]  # a flip is an event, not the end of the flight
+    m = as_dict(run(errs, tilt=[0.0, 30.0, 89.0, 45.0, 10.0, 0.0]))
+    assert m["flip_time_s"] is None and m["max_tilt_deg"] == pytest.approx(89.0)

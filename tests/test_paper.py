@@ -83,10 +83,11 @@ def test_paper_findings(metrics):
 
 
 def test_rounding_sensitivity_is_shown(report, metrics):
-    """The literal runs move by milliseconds under one ulp of b; the robust run does not."""
-    a = metrics["fig3_aftc_theorem1"]["crash_time_s"]
+    """The literal runs' flips move by milliseconds under one ulp of b (the tumble after it,
+    by tens: measured 45 ms on the ground time); the robust run does not move."""
+    a = metrics["fig3_aftc_theorem1"]["flip_time_s"]
     for tag in ("minus", "plus"):
-        other = metrics[f"fig3_aftc_theorem1_b_{tag}_ulp"]["crash_time_s"]
+        other = metrics[f"fig3_aftc_theorem1_b_{tag}_ulp"]["flip_time_s"]
         assert abs(other - a) < 0.01
         robust = metrics[f"spin_motor1_t22_b_{tag}_ulp"]["rmse_post_fault_m"]
         assert robust == pytest.approx(metrics["spin_motor1_t22"]["rmse_post_fault_m"], rel=1e-6)

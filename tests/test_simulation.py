@@ -54,11 +54,13 @@ def test_theorem2_gain_condition_checked():
         MSSCConfig(k1=0.5, k2=0.5)
 
 
-def test_a_lost_rotor_without_switching_ends_in_a_flip():
+def test_a_lost_rotor_without_switching_flips_then_hits_the_ground():
     res = simulate(Scenario(scheme="mssc", faults=Fault(1, 12.0), duration=20.0, log_every=1))
     m = res.metrics
-    assert m["crashed"] and m["crash_reason"] == "flip"
-    assert 12.0 < m["crash_time_s"] < 12.5  # measured 12.27
+    assert 12.0 < m["flip_time_s"] < 12.5  # measured 12.27: an event, not the end
+    assert m["max_tilt_deg"] > 90.0
+    assert m["crashed"] and m["crash_reason"] == "ground"
+    assert m["flip_time_s"] < m["crash_time_s"] < 14.0
     assert np.isfinite(res.log).all()
     assert res.log[-1, 0] < m["crash_time_s"]
 
@@ -184,7 +186,8 @@ def test_log_columns_match_their_slots():
              "u1_N": S.L_U, "thrust_dir_x": S.L_NX, "eff1": S.L_EFF}
     for name, slot in slots.items():
         assert S.LOG_COLUMNS[slot] == name
-    assert S.N_LOG == len(S.LOG_COLUMNS) == S.L_EFF + 4
+    assert S.LOG_COLUMNS[S.L_NU] == "nu_p_rad_s2" and S.LOG_COLUMNS[S.L_LOSS] == "loss1"
+    assert S.N_LOG == len(S.LOG_COLUMNS) == S.L_LOSS + 4
 
 
 def test_effectiveness_is_logged_as_flown():

@@ -13,8 +13,13 @@ from quadftc import (
     spinning_equilibrium,
 )
 from quadftc.control.gains import mssc_gains
-from quadftc.control.spinning import gain_table, reduced_model, uncontrollable_spin
-from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv
+from quadftc.control.spinning import (
+    gain_table,
+    recovery_plan,
+    reduced_model,
+    uncontrollable_spin,
+)
+from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv, rotation_matrix
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
 PHYSICAL = preset("physical")
@@ -22,45 +27,88 @@ SHORT = PHYSICAL_STUDY.with_(path=PATH_NAMES["hover"], duration=25.0, log_every=
                              faults=Fault(1, 12.0))
 
 
-@pytest.mark.parametrize("name,lost", [("physical", 1), ("physical", 2), ("physical", 3),
-                                       ("physical", 4), ("x450", 1), ("x450", 3)])
-def test_spinning_equilibrium_has_zero_reduced_derivative(name, lost):
-    v = preset(name)
-    eq = spinning_equilibrium(v, lost)
-    assert eq.pair == v.remaining_pair(lost) and lost not in eq.pair
+def _state_at(eq) -> np.ndarray:
+    """The plant state at a relaxed hover: at rest, the primary axis turned to earth z."""
+    n = eq.axis
     x = np.zeros(NX)
-    x[X_QUAT] = 1.0  # level: body z = earth z, the thrust direction
-    x[X_RATE + 2] = eq.spin
-    for k, w in zip(eq.pair, eq.rotor_speeds, strict=True):
-        x[X_ROTOR + k - 1] = w
+    ax = np.cross(n, [0.0, 0.0, 1.0])
+    s = np.linalg.norm(ax)
+    ang = np.arctan2(s, n[2])
+    x[X_QUAT] = np.cos(ang / 2)
+    if s > 0:
+        x[X_QUAT + 1:X_QUAT + 4] = ax / s * np.sin(ang / 2)
+    x[X_RATE:X_RATE + 3] = eq.rates
+    x[X_ROTOR:X_ROTOR + 4] = eq.speeds
+    return x
+
+
+@pytest.mark.parametrize("name,lost", [("physical", 1), ("physical", 2), ("physical", 3),
+                                       ("physical", 4), ("x450", 1), ("x450", 3),
+                                       ("x500", 2), ("crazyflie", 4)])
+def test_relaxed_hover_is_an_equilibrium_of_the_plant(name, lost):
+    """At the planned hover the full plant (not the design model) has constant body rates,
+    no vertical acceleration, and the primary axis stays put in the earth frame."""
+    v = preset(name)
+    eq = recovery_plan(v, lost, SpinConfig()).steady
+    assert eq.residual < 1e-6 and lost not in eq.rotors
+    assert eq.speeds[lost - 1] == 0.0
+    x = _state_at(eq)
     eff = np.ones(4)
     eff[lost - 1] = 0.0
     dx = np.zeros(NX)
     plant_deriv(x, x[X_ROTOR:].copy(), eff, np.zeros(3), v.pack(), dx)
-    assert np.abs(dx[3:6]).max() < 1e-12  # no acceleration
-    assert np.abs(dx[10:13]).max() < 1e-9  # p', q', r' = 0: steady spin
-    assert dx[7] == 0 and dx[8] == 0  # quaternion turns about z only: n_b fixed
+    scale = np.linalg.norm(eq.rates)
+    assert np.abs(dx[10:13]).max() < 1e-5 * scale  # p', q', r' = 0 (solver tolerance 1e-6)
+    assert abs(dx[5]) < 1e-5 * v.gravity_m_s2  # the vertical thrust carries the weight
+    R = np.zeros((3, 3))
+    rotation_matrix(*x[X_QUAT:X_QUAT + 4], R)
+    assert R @ eq.axis == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
 
 
 def test_physical_spin_in_the_literatures_range():
     for lost in (1, 2, 3, 4):
+        plan = recovery_plan(PHYSICAL, lost, SpinConfig())
+        assert plan.rho == 0.0 and plan.feasible  # two rotors: the spin is in range
         eq = spinning_equilibrium(PHYSICAL, lost)
         assert abs(eq.spin) == pytest.approx(25.0, abs=0.05)
+        assert eq.rates[:2] == pytest.approx((0.0, 0.0), abs=1e-6)  # '+': axis = body z
         assert eq.thrust_margin == pytest.approx(900 / 663.5, rel=1e-3)
 
 
-def test_x450_and_x500_spin_and_margins():
-    """x450 (RflySim) spins at about 50 rad/s on two rotors; the x500 (thrust-to-weight 1.74)
-    cannot carry itself on two (each would need 1070.7 rad/s of its 1000)."""
-    assert abs(spinning_equilibrium(preset("x450"), 1).spin) == pytest.approx(51.6, abs=0.1)
-    eq = spinning_equilibrium(preset("x500"), 1)
-    assert eq.rotor_speed == pytest.approx(1070.7, abs=0.1) and eq.thrust_margin < 1.0
+def test_x450_third_rotor_brings_the_spin_within_the_gyro_range():
+    """Two rotors: 51.6 rad/s, beyond a 2000 deg/s gyro (34.9 rad/s); with the opposite rotor
+    at rho = 0.62 of the pair's thrust the body rate is 31.3 rad/s, under the 31.4 limit."""
+    v = preset("x450")
+    assert abs(spinning_equilibrium(v, 1).spin) == pytest.approx(51.6, abs=0.1)
+    for lost in (1, 2, 3, 4):
+        plan = recovery_plan(v, lost, SpinConfig())
+        assert plan.feasible and plan.rho == pytest.approx(0.62, abs=0.01)
+        assert plan.steady.body_rate <= SpinConfig().spin_limit + 1e-9
+        assert plan.steady.body_rate == pytest.approx(31.3, abs=0.1)
+        assert plan.steady.speeds[v.opposite(lost) - 1] > 0.0
+
+
+def test_x500_and_crazyflie_are_out_of_reach_with_numbers():
+    """x500 (thrust-to-weight 1.74): two rotors would need 1070.7 of 1000 rad/s; the best
+    three-rotor hover runs its fastest rotor at 98.6 % of the maximum (margin 1.014), beyond
+    the 90 % headroom. Crazyflie: two rotors spin at 512 rad/s; the best in-range try needs
+    a 47 rad/s body rate, beyond the gyro."""
+    two = spinning_equilibrium(preset("x500"), 1)
+    assert two.rotor_speed == pytest.approx(1070.7, abs=0.1) and two.thrust_margin < 1.0
+    plan = recovery_plan(preset("x500"), 1, SpinConfig())
+    assert not plan.feasible and plan.steady.thrust_margin == pytest.approx(1.014, abs=0.001)
+    cf = preset("crazyflie")
+    assert abs(spinning_equilibrium(cf, 1).spin) == pytest.approx(512.1, abs=0.1)
+    plan = recovery_plan(cf, 1, SpinConfig())
+    assert not plan.feasible and plan.steady.body_rate > np.radians(2000.0)
 
 
 def test_spin_direction_follows_the_remaining_pair():
     s1, s3 = (spinning_equilibrium(PHYSICAL, k).spin for k in (1, 3))
     s2, s4 = (spinning_equilibrium(PHYSICAL, k).spin for k in (2, 4))
-    assert s1 == s3 > 0 and s2 == s4 < 0 and s1 == -s2
+    assert s1 == pytest.approx(s3, rel=1e-9) and s1 > 0
+    assert s2 == pytest.approx(s4, rel=1e-9) and s2 < 0
+    assert s1 == pytest.approx(-s2, rel=1e-9)
 
 
 def test_steady_spin_formula_with_linear_drag():
@@ -68,44 +116,54 @@ def test_steady_spin_formula_with_linear_drag():
                        rotational_drag_quadratic_n_m_s2=(0.0, 0.0, 0.0))
     eq = spinning_equilibrium(v, 1)
     d, b = v.drag_torque_coefficient, v.thrust_coefficient
-    assert eq.spin == pytest.approx(d / b * v.mass_kg * v.gravity_m_s2 / 4e-3, rel=1e-12)
+    assert eq.spin == pytest.approx(d / b * v.mass_kg * v.gravity_m_s2 / 4e-3, rel=1e-6)
 
 
 def test_reduced_model_on_plus_is_the_closed_form():
-    """Pair 2-4 (torque about x): p' = ((Iy - Iz) r - Jtp Om) q / Ix + tau / Ix,
-    q' = ((Iz - Ix) r + Jtp Om) p / Iy."""
+    """Pair 2-4 (torque about x): p' = ((Iy - Iz) r - Jtp Om) q / Ix + l sqrt(2) m g du / Ix,
+    q' = ((Iz - Ix) r + Jtp Om) p / Iy; first-order motors on du."""
     Ix, Iy, Iz = PHYSICAL.inertia_kg_m2
     J = PHYSICAL.rotor_inertia_kg_m2
     om = spinning_equilibrium(PHYSICAL, 1).net_rotor_speed
+    mg = PHYSICAL.mass_kg * PHYSICAL.gravity_m_s2
+    arm = np.hypot(*PHYSICAL.rotors[1].position_m)
     for r in (-30.0, 0.0, 12.5, 25.0):
         A, B = reduced_model(PHYSICAL, 1, r)
-        assert A[0, 1] == pytest.approx(((Iy - Iz) * r - J * om) / Ix, rel=1e-9, abs=1e-9)
-        assert A[1, 0] == pytest.approx(((Iz - Ix) * r + J * om) / Iy, rel=1e-9, abs=1e-9)
-        assert A[0, 4] == pytest.approx(1 / Ix) and A[1, 4] == 0.0
-        assert A[0, 0] == pytest.approx(0.0, abs=1e-9) and A[4, 4] == -20.0 and B[4, 0] == 20.0
+        assert A.shape == (5, 5) and B.shape == (5, 1)  # two rotors: one input
+        assert A[0, 1] == pytest.approx(((Iy - Iz) * r - J * om) / Ix, rel=1e-6, abs=1e-6)
+        assert A[1, 0] == pytest.approx(((Iz - Ix) * r + J * om) / Iy, rel=1e-6, abs=1e-6)
+        assert abs(A[0, 4]) == pytest.approx(np.sqrt(2) * arm * mg / Ix, rel=1e-6)
+        assert A[1, 4] == pytest.approx(0.0, abs=1e-6)
+        assert A[0, 0] == pytest.approx(0.0, abs=1e-6)
+        assert A[4, 4] == -PHYSICAL.km_up and B[4, 0] == PHYSICAL.km_up
 
 
-@pytest.mark.parametrize("lost", [1, 2])
-def test_closed_loop_linearisation_is_stable_at_the_spin(lost):
-    cfg = SpinConfig()
-    rs, K = gain_table(PHYSICAL, lost, cfg)
-    eq = spinning_equilibrium(PHYSICAL, lost)
-    for r in (eq.spin, 0.6 * eq.spin, 1.2 * eq.spin):
-        A, B = reduced_model(PHYSICAL, lost, r)
+@pytest.mark.parametrize("name,lost", [("physical", 1), ("physical", 2), ("x450", 1)])
+def test_closed_loop_linearisation_is_stable_at_the_spin(name, lost):
+    v = preset(name)
+    rs, points, K = gain_table(v, lost, SpinConfig())
+    plan = recovery_plan(v, lost, SpinConfig())
+    top = plan.steady.spin
+    for r in (top, 0.6 * top, 1.2 * top):
         i = int(np.argmin(np.abs(rs - r)))
-        eig = np.linalg.eigvals(A - B @ K[i][None, :])
-        assert eig.real.max() < -0.1
+        d = points[i]
+        k = K[i][:d.m][:, list(range(4)) + list(range(4, 4 + d.m))]
+        eig = np.linalg.eigvals(d.A - d.B @ k)
+        assert eig.real.max() < -0.1, (r, eig)
 
 
 def test_uncontrollable_spin_rate_is_where_gyroscopic_terms_cancel():
     r_star = uncontrollable_spin(PHYSICAL, 1)
     om = spinning_equilibrium(PHYSICAL, 1).net_rotor_speed
     Ix, _, Iz = PHYSICAL.inertia_kg_m2
-    assert r_star == pytest.approx(-PHYSICAL.rotor_inertia_kg_m2 * om / (Iz - Ix), rel=1e-9)
+    assert r_star == pytest.approx(-PHYSICAL.rotor_inertia_kg_m2 * om / (Iz - Ix), rel=1e-6)
     A, B = reduced_model(PHYSICAL, 1, r_star)
-    assert abs(A[1, 0]) < 1e-9  # q no longer couples to p
+    assert abs(A[1, 0]) < 1e-6  # q no longer couples to p
     ctrb = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(5)])
-    assert np.linalg.matrix_rank(ctrb, tol=1e-9) < 5
+    assert np.linalg.matrix_rank(ctrb, tol=1e-6) < 5
+    A, B = reduced_model(PHYSICAL, 1, 2 * r_star)
+    ctrb = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(5)])
+    assert np.linalg.matrix_rank(ctrb, tol=1e-6) == 5  # away from r*, controllable
 
 
 @pytest.mark.parametrize("lost", [1, 2, 3, 4])

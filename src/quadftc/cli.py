@@ -304,6 +304,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
     m = res.metrics
     status = f"crashed ({m['crash_reason']}) at {m['crash_time_s']:.3f} s" if m["crashed"] \
         else f"flew {m['sim_time_s']:.1f} s"
+    if m["flip_time_s"] is not None:
+        status += f", flipped at {m['flip_time_s']:.3f} s"
     det = (f"detected at {m['detection_time_s']:.3f} s, isolated motor {m['isolated_motor']}"
            if m["detected"] else "no detection")
     _say(f"quadftc run: {status}; {det}; wall {m['wall_time_s'] * 1e3:.1f} ms -> {out}")

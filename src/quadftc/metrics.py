@@ -13,11 +13,13 @@ from .plant.vehicle import N_ROTORS
 (M_CRASH, M_CRASH_T, M_T_END, M_SSE_PRE, M_N_PRE, M_SSE_POST, M_N_POST, M_MAXERR_POST,
  M_MAX_YAW, M_DET, M_DET_T, M_ISO, M_SWITCH_T, M_SAT_TICKS, M_ALT_LOSS, M_SPIN_SUM,
  M_SPIN_N, M_LAST_FAR_T, M_STEADY_MAX, M_STEADY_N, M_MAXERR_PRE, M_MAX_SPIN_POST,
- M_MODE, M_SEVERITY) = range(24)
-N_METRICS = 24
+ M_MODE, M_SEVERITY, M_FLIP_T, M_MIN_COS_TILT) = range(26)
+N_METRICS = 26
 
-CRASH_REASONS = (None, "flip", "ground", "diverged", "nan")
-CRASH_FLIP, CRASH_GROUND, CRASH_DIVERGED, CRASH_NAN = 1, 2, 3, 4
+# A flight is lost on ground contact, divergence or NaN; a flip (tilt past 90 deg) is an
+# event of the flight (flip_time_s), not its end.
+CRASH_REASONS = (None, "ground", "diverged", "nan")
+CRASH_GROUND, CRASH_DIVERGED, CRASH_NAN = 1, 2, 3
 
 FAR_M = 0.1  # "back on the path" radius [m]
 STEADY_AFTER_S = 10.0  # the steady error is the max error from fault + 10 s to the end [s]
@@ -32,12 +34,20 @@ def metrics_init(mt):
     mt[M_DET_T] = -1.0
     mt[M_SWITCH_T] = -1.0
     mt[M_LAST_FAR_T] = -1.0
+    mt[M_FLIP_T] = -1.0
+    mt[M_MIN_COS_TILT] = 1.0
 
 
 @jit_inline
-def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, fault_t, has_fault, at_limit, duration):
+def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, cos_tilt, fault_t, has_fault, at_limit,
+                   duration):
     """Accumulate one tick: err [m] position error, alt_deficit [m] = z_d - z,
-    yaw_rate [rad/s] true body r, at_limit: a healthy rotor commanded at its limit."""
+    yaw_rate [rad/s] true body r, cos_tilt: cosine of the angle between body z and earth z
+    (R33), at_limit: a healthy rotor commanded at its limit."""
+    if cos_tilt < mt[M_MIN_COS_TILT]:
+        mt[M_MIN_COS_TILT] = cos_tilt
+    if cos_tilt < 0.0 and mt[M_FLIP_T] < 0.0:
+        mt[M_FLIP_T] = t
     a = abs(yaw_rate)
     mt[M_MAX_YAW] = max(mt[M_MAX_YAW], a)
     if has_fault and t >= fault_t:
@@ -107,6 +117,8 @@ def metrics_dict(mt: np.ndarray, faults: list[dict], fault_motor: int, fault_tim
         "crashed": crashed,
         "crash_time_s": float(mt[M_CRASH_T]) if crashed else None,
         "crash_reason": CRASH_REASONS[int(mt[M_CRASH])],
+        "flip_time_s": float(mt[M_FLIP_T]) if mt[M_FLIP_T] >= 0 else None,
+        "max_tilt_deg": math.degrees(math.acos(min(1.0, max(-1.0, float(mt[M_MIN_COS_TILT]))))),
         "rmse_pre_fault_m": _num(math.sqrt(mt[M_SSE_PRE] / mt[M_N_PRE])) if mt[M_N_PRE] > 0
         else None,
         "max_error_pre_fault_m": float(mt[M_MAXERR_PRE]) if mt[M_N_PRE] > 0 else None,

@@ -50,12 +50,15 @@ from .fdi.detection import (
     DS_TIME,
     N_DET_STATE,
     DetectorConfig,
+    DS_RATE,
     detector_step,
     estimate_loss,
+    filter_innovation,
 )
 from .fdi.observer import (
     N_OBS_STATE,
     OS_INNOV,
+    OS_MODEL_ACC,
     OS_ROTOR,
     OS_X,
     ObserverConfig,
@@ -64,7 +67,6 @@ from .fdi.observer import (
 )
 from .metrics import (
     CRASH_DIVERGED,
-    CRASH_FLIP,
     CRASH_GROUND,
     CRASH_NAN,
     M_CRASH,
@@ -145,11 +147,13 @@ LOG_COLUMNS = (
     "r1_rad", "r2_rad", "mode", "u1_N", "u2_Nm", "u3_Nm", "u4_Nm",
     "thrust_dir_x", "thrust_dir_y", "thrust_dir_z",
     "eff1", "eff2", "eff3", "eff4",
+    "nu_p_rad_s2", "nu_q_rad_s2", "nu_r_rad_s2", "loss1", "loss2", "loss3", "loss4",
 )
 N_LOG = len(LOG_COLUMNS)
 (L_T, L_X, L_Y, L_Z, L_XR, L_YR, L_ZR, L_PHI, L_THETA, L_PSI, L_P, L_Q, L_R, L_OMEGA) = range(14)
 L_R1, L_R2, L_MODE, L_U, L_NX = 17, 18, 19, 20, 24
 L_EFF = 27
+L_NU, L_LOSS = 31, 34  # filtered rate innovation (3), estimated lost fractions (4)
 
 PAPER = preset("paper")
 PathField = Annotated[PaperPath | HoverPath | CirclePath | Figure8Path | LinePath
@@ -165,7 +169,7 @@ class Scenario:
     first). wind: mean wind and gusts. scheme: 'mssc', 'aftc', 'pid' or 'spin' (see
     quadftc.control.supervision). switch_delay [s] after isolation. partial_threshold: with
     scheme 'spin', an estimated lost fraction below it is a partial loss (re-weighted
-    allocation, no rotor switched off). path: the reference (quadftc.paths). duration, dt
+    allocation, no rotor switched off); None = the rule of control.gains.partial_loss_limit. path: the reference (quadftc.paths). duration, dt
     [s]; log_every: ticks between logged samples (0 = no time series). seed: noise seed.
     """
 
@@ -181,7 +185,7 @@ class Scenario:
     wind: WindConfig = NO_WIND
     scheme: Literal["mssc", "aftc", "pid", "spin"] = "aftc"
     switch_delay: Annotated[float, bounds(0.0, 60.0)] = 0.0
-    partial_threshold: Annotated[float, bounds(0.0, 1.0)] = 0.7
+    partial_threshold: Annotated[float, bounds(0.0, 1.0)] | None = None
     path: PathField = PaperPath()
     duration: Annotated[float, bounds(gt=0.0, le=MAX_DURATION_S)] = 50.0
     dt: Annotated[float, bounds(MIN_DT_S, MAX_DT_S)] = 1e-3
@@ -232,6 +236,16 @@ class Scenario:
         return self.model or self.plant
 
     @property
+    def partial_limit(self) -> float:
+        """partial_threshold, or by default the rule of quadftc.control.gains
+        (partial_loss_limit of the model vehicle)."""
+        if self.partial_threshold is not None:
+            return self.partial_threshold
+        from .control.gains import partial_loss_limit
+
+        return partial_loss_limit(self.vehicle)
+
+    @property
     def first_fault(self) -> Fault | None:
         return first_fault(self.faults)
 
@@ -246,7 +260,7 @@ class Scenario:
 
     def pack(self) -> Packed:
         model = self.vehicle
-        sup = np.array([SCHEMES[self.scheme], self.switch_delay, self.partial_threshold],
+        sup = np.array([SCHEMES[self.scheme], self.switch_delay, self.partial_limit],
                        dtype=np.float64)
         x0, y0 = takeoff_point(self.path, self.duration)
         first = self.first_fault
@@ -283,9 +297,6 @@ def _crash_code(x):
     for i in range(NX):
         if not np.isfinite(x[i]):
             return CRASH_NAN
-    q = X_QUAT
-    if body_z(x[q], x[q + 1], x[q + 2], x[q + 3])[2] < 0.0:  # body z points down: R33 < 0
-        return CRASH_FLIP
     if x[X_POS + 2] < GROUND_Z:
         return CRASH_GROUND
     v2 = x[X_VEL] ** 2 + x[X_VEL + 1] ** 2 + x[X_VEL + 2] ** 2
@@ -297,8 +308,9 @@ def _crash_code(x):
 
 
 @jit_inline
-def log_row(row, t, x, ref, r1, r2, mode, u, eff):
-    """One row of LOG_COLUMNS: true state, reference, residuals, mode, inputs, effectiveness."""
+def log_row(row, t, x, ref, r1, r2, mode, u, eff, ds):
+    """One row of LOG_COLUMNS: true state, reference, residuals, mode, inputs, effectiveness,
+    and from the detector's state ds its rate residual and lost-fraction estimates."""
     row[L_T] = t
     row[L_X], row[L_Y], row[L_Z] = x[X_POS], x[X_POS + 1], x[X_POS + 2]
     row[L_XR], row[L_YR], row[L_ZR] = ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2]
@@ -313,6 +325,10 @@ def log_row(row, t, x, ref, r1, r2, mode, u, eff):
     for i in range(4):
         row[L_U + i] = u[i]
     row[L_NX], row[L_NX + 1], row[L_NX + 2] = body_z(x[q], x[q + 1], x[q + 2], x[q + 3])
+    for i in range(3):
+        row[L_NU + i] = ds[DS_RATE + i]
+    for i in range(N_ROTORS):
+        row[L_LOSS + i] = ds[DS_EST + i]
 
 
 @jit
@@ -347,6 +363,7 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
     u = np.zeros(4)
     rotor_est = np.zeros(N_ROTORS)
     innov = np.zeros(3)
+    model_acc = np.zeros(3)
     omega_raw = np.zeros(N_ROTORS)
     omega_cmd = np.zeros(N_ROTORS)
     omega_motor = np.zeros(N_ROTORS)
@@ -420,10 +437,12 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
             if eff[i] > 0.0 and omega_cmd[i] >= omax * (1.0 - LIMIT_TOL):
                 at_limit = True
 
-        metrics_update(mt, t, dt, err, ref[REF_POS + 2] - x[X_POS + 2], x[X_RATE + 2], fault_t,
-                       has_fault, at_limit, duration)
+        q = X_QUAT
+        cos_tilt = body_z(x[q], x[q + 1], x[q + 2], x[q + 3])[2]  # R33
+        metrics_update(mt, t, dt, err, ref[REF_POS + 2] - x[X_POS + 2], x[X_RATE + 2], cos_tilt,
+                       fault_t, has_fault, at_limit, duration)
         if log_every > 0 and n % log_every == 0:
-            log_row(log[n_logged], t, x, ref, r1, r2, mode, u, eff)
+            log_row(log[n_logged], t, x, ref, r1, r2, mode, u, eff, ds)
             n_logged += 1
 
         if windy:
@@ -443,9 +462,13 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
         for i in range(3):
             innov[i] = ost[OS_INNOV + i]
+            model_acc[i] = ost[OS_MODEL_ACC + i]
         estimate_loss(ds, innov, rotor_est, model, det, dt)
-        detector_step(ds, r1, r2, t + dt, det, model)
-        new_mode = supervisor_step(ss, int(ds[DS_MOTOR]), ds[DS_SEVERITY], t + dt, sup)
+        filter_innovation(ds, innov, model_acc, det, dt)
+        detector_step(ds, r1, r2, rotor_est, t + dt, det, model)
+        iso = int(ds[DS_MOTOR])
+        new_mode = supervisor_step(ss, iso, ds[DS_SEVERITY],
+                                   ds[DS_EST + iso - 1] if iso > 0 else 0.0, t + dt, sup)
         if new_mode > MODE_PARTIAL:
             # Partial loss: re-weight with the lost-thrust estimate, averaged over
             # PARTIAL_AVG_S once the switch is made (it keeps refining).
@@ -458,7 +481,7 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
 
     if log_every > 0 and mt[M_CRASH] == 0 and n_logged < log.shape[0]:
         reference(path, t_end, ref)  # the state at the end of the flight
-        log_row(log[n_logged], t_end, x, ref, r1, r2, mode, u, eff)
+        log_row(log[n_logged], t_end, x, ref, r1, r2, mode, u, eff, ds)
         n_logged += 1
     mt[M_T_END] = t_end
     mt[M_DET] = ds[DS_DETECTED]

@@ -12,8 +12,10 @@ K_m = 1 / (the slower of the spin-up and spin-down time constants):
 - the derivatives of computed desired signals filtered at the motor bandwidth
   (deriv_tau = 1 / K_m), the boundary layer 0.05 (in the units of each surface);
 - the observer's gain (Luenberger L, Theorem 1's eta) at K_m / 2;
-- the spinning controller's torque weights scaled by the square of the vehicle's torque
-  scale m g l (l the mean arm), so that the LQR trade-off is the same in normalised units.
+- the spinning controller's LQR weights as they are: its inputs are thrust differences in
+  units of m g, its states rates and angles;
+- the rate detector's threshold from the gyro noise (rate_detector) and the partial-loss
+  limit from the motors' headroom (partial_loss_limit).
 The ratios between the loops are those of the report's robust MSSC on `physical` (k1 6,
 k2 20, k3 1.5, k4 4, tau 0.05 s), found there; `physical_robust_mssc()` is that setting
 (the rules with k2 = K_m).
@@ -23,7 +25,10 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
+
 from .._schema import replace
+from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..plant.vehicle import Vehicle, preset
 from .mssc import MSSCConfig
@@ -38,6 +43,42 @@ OBSERVER_OVER_MOTOR = 2  # L = K_m / 2
 REFERENCE_VEHICLE = "physical"  # where the spinning controller's weights were found
 DEFAULT_OBSERVER = ObserverConfig()
 DEFAULT_SPIN = SpinConfig()
+HEADROOM = 0.9  # a re-weighted rotor may run up to this fraction of its maximum speed
+
+
+RATE_TAU_S = 0.003  # rate detector: low-pass time constant of the innovation [s]
+RATE_Z = 6.0  # threshold at this many noise standard deviations of the lost fraction
+LOSS_FLOOR = 0.1  # ... and never below this lost fraction (model mismatch, docs/detection.md)
+
+
+def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,
+                  base: DetectorConfig | None = None) -> DetectorConfig:
+    """The rate detector for vehicle v, white gyro noise gyro_noise_rad_s [rad/s] and tick
+    dt [s]: rate_tau = RATE_TAU_S, and loss_threshold = max(LOSS_FLOOR, RATE_Z sigma_s).
+
+    sigma_s is the standard deviation of the lost fraction the noise alone gives: the
+    differenced gyro noise, low-pass filtered with a = dt / (tau + dt), has the standard
+    deviation sigma_a = (sigma / dt) a sqrt(2 / (2 - a)) [rad/s^2] on each axis; projected
+    on rotor k's signature g_k it is sigma_a / (T_hover |g_k|) (the largest over rotors).
+    """
+    base = base or DetectorConfig(kind="rate")
+    tau = RATE_TAU_S
+    a = dt / (tau + dt)
+    sigma_a = gyro_noise_rad_s / dt * a * np.sqrt(2.0 / (2.0 - a))
+    g = np.linalg.norm(v.torque_per_thrust() @ np.linalg.inv(v.inertia_matrix).T, axis=1)
+    hover = v.thrust_coefficients * v.hover_speeds**2
+    sigma_s = float(np.max(sigma_a / (hover * g)))
+    return replace(base, kind="rate", rate_tau=tau,
+                   loss_threshold=float(min(1.0, max(LOSS_FLOOR, RATE_Z * sigma_s))))
+
+
+def partial_loss_limit(v: Vehicle) -> float:
+    """The largest lost fraction s of one rotor's thrust that the re-weighted four-rotor
+    allocation can carry: the rotor must still make its hover share at no more than
+    HEADROOM of its maximum speed, (1 - s) b (HEADROOM O_max)^2 >= b O_hover^2, so
+    s <= 1 - (O_hover / (HEADROOM O_max))^2 (the worst rotor; 0.665 for `physical`)."""
+    ratio = float(np.max(v.hover_speeds)) / (HEADROOM * v.speed_max_rad_s)
+    return float(min(1.0, max(0.0, 1.0 - ratio**2)))
 
 
 def motor_bandwidth(v: Vehicle) -> float:
@@ -72,7 +113,9 @@ def observer_gains(v: Vehicle, base: ObserverConfig = DEFAULT_OBSERVER) -> Obser
 
 
 def spin_gains(v: Vehicle, base: SpinConfig = DEFAULT_SPIN) -> SpinConfig:
-    """base with its torque weights scaled by (m g l)^2 relative to the reference vehicle."""
-    ref = preset(REFERENCE_VEHICLE)
-    scale = (ref.mass_kg * ref.gravity_m_s2 * ref.arm_m) / (v.mass_kg * v.gravity_m_s2 * v.arm_m)
-    return replace(base, q_torque=base.q_torque * scale**2, r_torque=base.r_torque * scale**2)
+    """The spinning controller for vehicle v: its LQR inputs are thrust differences in units
+    of m g and its states rates and angles, so base's weights carry over unchanged; the
+    relaxed hover, the opposite rotor's share and the gain tables come from v's geometry
+    (quadftc.control.spinning.recovery_plan)."""
+    del v
+    return base

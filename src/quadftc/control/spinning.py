@@ -1,27 +1,35 @@
-"""Flight with a rotor lost: spin about body z, control the thrust direction.
+"""Flight with a rotor lost: spin about a body-fixed axis, control where it points.
 
-After Mueller & D'Andrea (ICRA 2014; IJRR 2016, "relaxed hover"): once a rotor is lost,
-the opposite rotor is switched off too and the two remaining rotors (which turn the same
-way) carry the vehicle. Their drag torques add, so the vehicle spins about its body z axis;
-body yaw drag sets the steady spin rate. Yaw is given up; the reduced attitude n (the
-earth-fixed desired thrust direction seen in the body, n_b = R^T n_des = (h1, h2, h3)) is
-regulated to (0, 0, 1) with the one torque the pair can make (about its axis, from the
-geometry), through an LQR designed about the spinning solution, gains scheduled on the
-measured spin rate, motor lag in the design model. An earth-frame PID position loop on top
-commands the thrust vector. Derivation: docs/spinning-flight.md.
+After Mueller & D'Andrea (ICRA 2014; IJRR 2016, "relaxed hover"): once a rotor is lost, the
+vehicle flies on the rotors left while spinning. Two rotors (the lost one's opposite off)
+or three (the opposite kept at a fraction rho of the pair's mean thrust): in either case the
+rotors' drag torques no longer cancel and the body spins; at the relaxed hover the body
+rate is constant in the body, (p, q, r), and its direction n (the primary axis, fixed in the
+body) stays vertical while the thrust along body z, averaged over a turn, carries the weight.
+The opposite rotor's thrust lowers the spin (its drag torque has the other sign) at the cost
+of a tilted primary axis; rho is chosen per vehicle by the rule of `recovery_plan`
+(docs/spinning-flight.md).
 
-Python (numpy/scipy) here derives the equilibrium and the gain tables; the compiled step
+Control: yaw is given up; the primary axis is pointed along the thrust direction the
+earth-frame position loop asks for (reduced attitude), by an LQR designed about the
+relaxed hover frozen at the sensed spin rate r, gains scheduled on r, motor lag in the design
+model. The inputs are thrust differences that leave the collective unchanged (one for two
+rotors, two for three).
+
+Python (numpy/scipy) here derives the equilibria and the gain tables; the compiled step
 `spin_control` runs in the loop.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from functools import lru_cache
 from typing import Annotated
 
 import numpy as np
 from scipy.linalg import solve_continuous_are
+from scipy.optimize import minimize
 
 from .._jit import jit_inline
 from .._schema import bounds, frozen
@@ -44,64 +52,197 @@ from ..plant.model import (
     to_body,
     to_earth,
 )
-from ..plant.vehicle import N_ROTORS, V_B, V_G, V_M, V_OMAX, V_OPP, Vehicle
-from .allocation import allocate_pair, pair_axis, pair_torque, remaining_pair
+from ..plant.vehicle import N_ROTORS, V_B, V_G, V_KM_UP, V_M, V_OMAX, Vehicle
 
-N_GRID = 81  # spin-rate grid points of the gain table
+N_GRID = 41  # spin-rate grid points of the gain table
 INT_BAND_M = 0.1  # the position integrator runs only within this error [m]
-N_Z = 5  # reduced state: p, q, h1, h2, tau (torque of the remaining pair)
+N_IN = 2  # inputs of the table: thrust differences (the second unused with two rotors)
+N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
 PATH_ACC_CLIP = 5.0  # [m/s^2] the paper path's corner is a velocity jump
 GAIN_CAP = 10.0  # gains above GAIN_CAP x the median norm (near r*) are replaced
 MIN_VERTICAL = 0.5  # thrust tilt compensation stops at 60 deg
-JACOBIAN_STEP = 1e-3  # [rad/s] central differences of the rate model
+JACOBIAN_STEP = 1e-4  # central differences of the rate model (rad/s; normalised inputs)
+RHO_STEPS = 21  # steady spins tried by recovery_plan for three rotors
+SPIN_ON_OVER_STAR = 1.3  # the opposite rotor comes in past 1.3 times the uncontrollable spin
+GRID_LOW, GRID_HIGH = -0.2, 1.3  # grid over this range of the largest steady spin
 
 
-def _pair_geometry(v: Vehicle, lost: int) -> tuple[tuple[int, int], np.ndarray, np.ndarray]:
-    """(pair (1-based), its torque axis e (2,), levers (2,) [N m per N]) when `lost` and its
-    opposite are off; the axis is the compiled `pair_axis`'s."""
-    pair = v.remaining_pair(lost)
-    vp = v.pack()
-    a, b = pair[0] - 1, pair[1] - 1
-    e = np.array(pair_axis(vp, a, b))
-    tpt = v.torque_per_thrust()[:, :2]
-    levers = np.array([tpt[a] @ e, tpt[b] @ e])
-    return pair, e, levers
-
-
+# ---------------------------------------------------------------------- equilibria
 @dataclasses.dataclass(frozen=True)
-class SpinningEquilibrium:
-    """The spinning hover of the two-rotor mode (Mueller & D'Andrea's relaxed hover).
+class RelaxedHover:
+    """A relaxed hover on the rotors left after losing rotor `lost` (1-based).
 
-    rotor_speeds [rad/s] of the two remaining rotors, spin [rad/s] body yaw rate,
-    net_rotor_speed [rad/s] (Eq. 9), yaw_torque [N m] of the pair,
-    thrust_margin = speed_max / the faster rotor's speed (< 1: the pair cannot hover).
+    rotors: the working rotors (1-based: the pair, then the opposite if rho > 0); rho: the
+    opposite rotor's thrust over the pair's mean; rates (p, q, r) [rad/s], constant in the
+    body; thrusts [N] and speeds [rad/s] of all four rotors (0 for those off);
+    net_rotor_speed [rad/s] (Eq. 9); axis: the primary axis (p, q, r) / |(p, q, r)|;
+    thrust_margin = speed_max / the fastest rotor's speed (< 1: it cannot hover);
+    residual: largest unmet balance (normalised; ~0 when solved).
     """
 
     lost: int
-    pair: tuple[int, int]
-    rotor_speeds: tuple[float, float]
-    spin: float
+    rotors: tuple[int, ...]
+    rho: float
+    rates: tuple[float, float, float]
+    thrusts: tuple[float, float, float, float]
+    speeds: tuple[float, float, float, float]
     net_rotor_speed: float
     yaw_torque: float
     thrust_margin: float
+    residual: float
+
+    @property
+    def spin(self) -> float:
+        """Body yaw rate r [rad/s]."""
+        return self.rates[2]
+
+    @property
+    def body_rate(self) -> float:
+        """|(p, q, r)| [rad/s]: what a gyro must measure."""
+        return float(np.linalg.norm(self.rates))
+
+    @property
+    def pair(self) -> tuple[int, int]:
+        return self.rotors[0], self.rotors[1]
+
+    @property
+    def rotor_speeds(self) -> tuple[float, float]:
+        """Speeds [rad/s] of the pair."""
+        return self.speeds[self.rotors[0] - 1], self.speeds[self.rotors[1] - 1]
 
     @property
     def rotor_speed(self) -> float:
-        return max(self.rotor_speeds)
+        return max(self.speeds)
+
+    @property
+    def axis(self) -> np.ndarray:
+        w = np.array(self.rates)
+        n = np.linalg.norm(w)
+        return np.array([0.0, 0.0, 1.0]) if n == 0 else w / n * np.sign(w[2] or 1.0)
+
+    @property
+    def tilt_deg(self) -> float:
+        """Angle between the primary axis and body z [deg]."""
+        return float(np.degrees(np.arccos(min(1.0, abs(self.axis[2])))))
 
 
-def spinning_equilibrium(v: Vehicle, lost: int) -> SpinningEquilibrium:
-    """The pair carries m g with no torque about its axis; its drag torque
-    sum(-s_i d_i O_i^2) balances the body yaw drag kr_lin r + kr_quad r |r|."""
+def _working(v: Vehicle, lost: int, rho: float) -> tuple[int, ...]:
+    pair = v.remaining_pair(lost)
+    return pair if rho <= 0.0 else (*pair, v.opposite(lost))
+
+
+def _thrusts(v: Vehicle, lost: int, rho: float, fa: float, fc: float) -> np.ndarray:
+    a, c = v.remaining_pair(lost)
+    f = np.zeros(N_ROTORS)
+    f[a - 1], f[c - 1] = fa, fc
+    f[v.opposite(lost) - 1] = rho * 0.5 * (fa + fc)
+    return f
+
+
+def _net(v: Vehicle, f: np.ndarray) -> float:
+    return float(np.sum(v.senses * np.sqrt(np.maximum(f, 0.0) / v.thrust_coefficients)))
+
+
+def _rates_dot(v: Vehicle, vp: np.ndarray, w, f: np.ndarray) -> tuple[float, float, float]:
+    """(p', q', r') of the rate rows of Eq. (8) at body rate w with rotor thrusts f."""
+    tau = v.torque_per_thrust().T @ f
+    return rate_model(w[0], w[1], w[2], tau[0], tau[1], tau[2], _net(v, f), vp)  # type: ignore[call-arg]
+
+
+def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | None = None,
+                  guess: RelaxedHover | None = None) -> RelaxedHover:
+    """A relaxed hover after losing rotor `lost`, the one with the least (p, q) (none for two
+    rotors whose line passes through the centre of mass):
+
+    - rho given, spin None: the full equilibrium with the opposite rotor at rho times the
+      pair's mean thrust (rho = 0: two rotors), yaw balanced by the body's yaw drag;
+    - rho given, spin given: the quasi-equilibrium with r frozen at spin (roll, pitch and the
+      vertical force balanced; the yaw torque still changes the spin), what the gain
+      schedule is designed about;
+    - rho None, spin given: the full equilibrium spinning at spin, the opposite rotor's
+      thrust whatever balances yaw (three rotors).
+    """
     if lost not in range(1, N_ROTORS + 1):
         raise ValueError(f"lost motor must be 1-4, got {lost!r}")
-    pair, _, levers = _pair_geometry(v, lost)
-    idx = [k - 1 for k in pair]
-    thrust = np.linalg.solve(np.array([[1.0, 1.0], levers]),
-                             np.array([v.mass_kg * v.gravity_m_s2, 0.0]))
-    speeds = np.sqrt(np.maximum(thrust, 0.0) / v.thrust_coefficients[idx])
-    tau = float(np.sum(v.mixer[3, idx] * speeds**2))
+    if rho is None and spin is None:
+        raise ValueError("give rho, spin or both")
+    vp = v.pack()
+    mg = v.mass_kg * v.gravity_m_s2
+    free_r = spin is None
+    free_o = rho is None
+    a, c = v.remaining_pair(lost)
+    o = v.opposite(lost) - 1
+    ct = v.torque_per_thrust().T.copy()
+    senses, b = v.senses, v.thrust_coefficients
+    share = 0.0 if free_o else 0.5 * rho
+
+    def unpack(x):
+        p, q = x[0], x[1]
+        r = x[2] if free_r else spin
+        f = np.zeros(N_ROTORS)
+        f[a - 1], f[c - 1] = x[-2] * mg, x[-1] * mg
+        f[o] = x[2] * mg if free_o else share * (f[a - 1] + f[c - 1])
+        return p, q, r, f
+
+    def balance(x):
+        p, q, r, f = unpack(x)
+        tau = ct @ f
+        net = float(senses @ np.sqrt(np.maximum(f, 0.0) / b))
+        acc = rate_model(p, q, r, tau[0], tau[1], tau[2], net, vp)
+        w = np.sqrt(p * p + q * q + r * r)
+        nz = abs(r) / w if w > 0 else 1.0
+        vert = f.sum() * max(nz, MIN_VERTICAL) / mg - 1.0
+        if free_r or free_o:
+            return np.array([acc[0], acc[1], vert, acc[2]])
+        return np.array([acc[0], acc[1], vert])
+
+    if guess is not None:
+        p0, q0, r0 = guess.rates
+        fa0, fc0, fo0 = (guess.thrusts[k] / mg for k in (a - 1, c - 1, o))
+    else:
+        ta, tc, r0 = _two_rotor_guess(v, lost)
+        split = 1.0 + 0.5 * (rho if rho is not None else 1.0)
+        p0, q0, fa0, fc0 = 0.0, 0.0, ta / split, tc / split
+        fo0 = 0.5 * (fa0 + fc0)
+        r0 = r0 if np.isfinite(r0) else (spin or 0.0)
+    if free_r:
+        x0 = [p0, q0, r0, fa0, fc0]
+    elif free_o:
+        x0 = [p0, q0, fo0, fa0, fc0]
+    else:
+        x0 = [p0, q0, fa0, fc0]
+    nonneg = (lambda x: x[2:]) if free_o else (lambda x: x[-2:])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = minimize(lambda x: x[0] ** 2 + x[1] ** 2, x0, method="SLSQP",
+                       constraints=[{"type": "eq", "fun": balance},
+                                    {"type": "ineq", "fun": nonneg}],
+                       options={"maxiter": 200, "ftol": 1e-13})
+    p, q, r, f = unpack(res.x)
+    pair_mean = 0.5 * (f[a - 1] + f[c - 1])
+    rho_out = float(f[o] / pair_mean) if free_o and pair_mean > 0 else float(rho or 0.0)
+    speeds = np.sqrt(np.maximum(f, 0.0) / v.thrust_coefficients)
+    tau_z = float(v.torque_per_thrust()[:, 2] @ f)
+    return RelaxedHover(lost, _working(v, lost, rho_out), rho_out,
+                        (float(p), float(q), float(r)),
+                        tuple(float(x) for x in f), tuple(float(x) for x in speeds),  # type: ignore[arg-type]
+                        _net(v, f), tau_z, v.speed_max_rad_s / float(speeds.max()),
+                        float(np.abs(balance(res.x)).max()))
+
+
+def _two_rotor_guess(v: Vehicle, lost: int) -> tuple[float, float, float]:
+    """(T_a / m g, T_c / m g, r) of the two-rotor hover with no torque about the pair's axis
+    and the yaw drag balancing the pair's drag torque (exact for a pair through the centre
+    of mass)."""
+    a, c = v.remaining_pair(lost)
+    cpt = v.torque_per_thrust()
+    d = cpt[c - 1, :2] - cpt[a - 1, :2]
+    e = d / np.linalg.norm(d)
+    la, lc = cpt[a - 1, :2] @ e, cpt[c - 1, :2] @ e
+    ta, tc = np.linalg.solve(np.array([[1.0, 1.0], [la, lc]]), np.array([1.0, 0.0]))
+    mg = v.mass_kg * v.gravity_m_s2
+    tau = (cpt[a - 1, 2] * ta + cpt[c - 1, 2] * tc) * mg
     kl, kq = v.rotational_drag_n_m_s[2], v.rotational_drag_quadratic_n_m_s2[2]
     if kq > 0:
         r = (-kl + np.sqrt(kl**2 + 4 * kq * abs(tau))) / (2 * kq)
@@ -109,21 +250,53 @@ def spinning_equilibrium(v: Vehicle, lost: int) -> SpinningEquilibrium:
         r = abs(tau) / kl
     else:
         r = np.inf  # no yaw drag: the spin grows without bound
-    net = float(np.sum(v.senses[idx] * speeds))  # Eq. (9)
-    return SpinningEquilibrium(lost, pair, (float(speeds[0]), float(speeds[1])),
-                               float(np.sign(tau) * r), net, tau,
-                               v.speed_max_rad_s / float(speeds.max()))
+    return float(ta), float(tc), float(np.sign(tau) * r)
 
 
-def rate_jacobian(v: Vehicle, r: float, om: float) -> np.ndarray:
-    """d(p', q')/d(p, q) of the rate rows of Eq. (8) at (0, 0, r) with net rotor speed om,
-    by central differences of the compiled `rate_model` (exact for its quadratic terms)."""
+def spinning_equilibrium(v: Vehicle, lost: int) -> RelaxedHover:
+    """The two-rotor relaxed hover (the lost rotor's opposite off). With no yaw drag there is
+    none: spin is +-inf."""
+    ta, tc, r = _two_rotor_guess(v, lost)
+    if not np.isfinite(r):
+        mg = v.mass_kg * v.gravity_m_s2
+        f = _thrusts(v, lost, 0.0, ta * mg, tc * mg)
+        speeds = np.sqrt(f / v.thrust_coefficients)
+        return RelaxedHover(lost, v.remaining_pair(lost), 0.0, (0.0, 0.0, r),
+                            tuple(float(x) for x in f), tuple(float(x) for x in speeds),  # type: ignore[arg-type]
+                            _net(v, f), float(v.torque_per_thrust()[:, 2] @ f),
+                            v.speed_max_rad_s / float(speeds.max()), 0.0)
+    return relaxed_hover(v, lost, 0.0)
+
+
+def uncontrollable_spin(v: Vehicle, lost: int) -> float:
+    """Spin rate [rad/s] at which the pair's one torque axis loses the other axis: the rate
+    about the axis across the pair no longer couples to the rate about the pair's own axis,
+    the body's and the rotors' gyroscopic effects cancelling."""
+    eq = spinning_equilibrium(v, lost)
     vp = v.pack()
+    a, c = v.remaining_pair(lost)
+    cpt = v.torque_per_thrust()
+    d = cpt[c - 1, :2] - cpt[a - 1, :2]
+    e = d / np.linalg.norm(d)
+    across = np.array([-e[1], e[0]])
+
+    def coupling(r: float) -> float:  # d(rate across)'/d(rate about e): affine in r
+        return float(across @ rate_jacobian(v, r, eq.net_rotor_speed, vp) @ e)
+
+    c0, c1 = coupling(0.0), coupling(1.0)
+    return -c0 / (c1 - c0)
+
+
+def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
+                  p: float = 0.0, q: float = 0.0) -> np.ndarray:
+    """d(p', q')/d(p, q) of the rate rows of Eq. (8) at (p, q, r) with net rotor speed om,
+    by central differences of the compiled `rate_model` (exact for its quadratic terms)."""
+    vp = v.pack() if vp is None else vp
     J = np.zeros((2, 2))
     h = JACOBIAN_STEP
     for j in range(2):
-        w_hi = [0.0, 0.0, r]
-        w_lo = [0.0, 0.0, r]
+        w_hi = [p, q, r]
+        w_lo = [p, q, r]
         w_hi[j] += h
         w_lo[j] -= h
         hi = rate_model(*w_hi, 0.0, 0.0, 0.0, om, vp)  # type: ignore[call-arg]
@@ -132,28 +305,7 @@ def rate_jacobian(v: Vehicle, r: float, om: float) -> np.ndarray:
     return J
 
 
-def reduced_model(v: Vehicle, lost: int, r: float) -> tuple[np.ndarray, np.ndarray]:
-    """Linearisation of z = (p, q, h1, h2, tau) about the spinning hover frozen at spin r.
-
-    (p', q') = J(r) (p, q) + (I^-1 e tau)_xy   (rate rows of Eq. 8; tau about the axis e)
-    h1' = r h2 - q,  h2' = p - r h1            (n_b' = n_b x w, h3 = 1)
-    tau' = K_m (tau_cmd - tau)                 (first-order motors, Eq. 15)
-    """
-    eq = spinning_equilibrium(v, lost)
-    _, e, _ = _pair_geometry(v, lost)
-    A = np.zeros((N_Z, N_Z))
-    A[:2, :2] = rate_jacobian(v, r, eq.net_rotor_speed)
-    A[:2, 4] = np.linalg.inv(v.inertia_matrix)[:2] @ np.array([e[0], e[1], 0.0])
-    A[2, 3] = r
-    A[2, 1] = -1.0
-    A[3, 0] = 1.0
-    A[3, 2] = -r
-    A[4, 4] = -v.km_up
-    B = np.zeros((N_Z, 1))
-    B[4, 0] = v.km_up
-    return A, B
-
-
+# ---------------------------------------------------------------------- configuration
 Weight = Annotated[float, bounds(0.0, 1e8)]
 
 
@@ -161,78 +313,260 @@ Weight = Annotated[float, bounds(0.0, 1e8)]
 class SpinConfig:
     """Gains of the spinning controller.
 
-    q_rate [1/(rad/s)^2], q_axis, q_torque [1/(N m)^2], r_torque: LQR weights on (p, q),
-    (h1, h2), tau and tau_cmd. kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID.
-    tilt_max [rad] of the commanded thrust direction. r_max [rad/s]: the gain table covers
-    spin rates in [-r_max, r_max]. boost: while the body rate |(p, q)| exceeds boost_rate
-    [rad/s] within boost_time [s] of the switch (the recovery), the pair runs at least at
-    this fraction of its maximum thrust: faster rotors carry more momentum, and the
-    gyroscopic coupling through which the one torque axis damps the other grows with it.
+    q_rate [1/(rad/s)^2], q_axis, q_input, r_input: LQR weights on the body-rate deviation
+    (p, q), the primary axis error, the thrust differences and their commands (in units of
+    m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID. tilt_max [rad] of the
+    commanded thrust direction. spin_limit [rad/s]: the largest body rate the steady spin
+    may have (a gyro's range; the opposite rotor is kept to stay within it where physics
+    allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
+    boost_time [s] of the switch (the recovery), the rotors left run at least at this
+    fraction of their maximum thrust: faster rotors carry more momentum, and the gyroscopic
+    coupling through which the one torque axis damps the other grows with it.
     """
 
     q_rate: Weight = 1.1
     q_axis: Weight = 700.0
-    q_torque: Weight = 0.04
-    r_torque: Annotated[float, bounds(gt=0.0, le=1e8)] = 100.0
+    q_input: Weight = 0.0556
+    r_input: Annotated[float, bounds(gt=0.0, le=1e8)] = 139.0
     kp: Annotated[float, bounds(0.0, 1e3)] = 6.0
     kd: Annotated[float, bounds(0.0, 1e3)] = 4.5
     ki: Annotated[float, bounds(0.0, 1e3)] = 0.8
     tilt_max: Annotated[float, bounds(0.0, 1.5)] = 0.8
-    r_max: Annotated[float, bounds(gt=0.0, le=500.0)] = 60.0
+    spin_limit: Annotated[float, bounds(gt=0.0, le=1e4)] = 0.9 * np.radians(2000.0)
     boost: Annotated[float, bounds(0.0, 1.0)] = 0.8
     boost_rate: Annotated[float, bounds(0.0, 1e3)] = 5.0
     boost_time: Annotated[float, bounds(0.0, 60.0)] = 1.0
 
 
-def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, np.ndarray]:
-    """LQR gains K(r) (N_GRID, N_Z) on the spin-rate grid r (N_GRID,) for this pair."""
-    rs = np.linspace(-cfg.r_max, cfg.r_max, N_GRID)
-    Q = np.diag([cfg.q_rate, cfg.q_rate, cfg.q_axis, cfg.q_axis, cfg.q_torque])
-    Rw = np.array([[cfg.r_torque]])
-    K = np.full((N_GRID, N_Z), np.nan)
-    for i, r in enumerate(rs):
-        A, B = reduced_model(v, lost, float(r))
+HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
+
+
+@dataclasses.dataclass(frozen=True)
+class RecoveryPlan:
+    """What the rotors left do after losing rotor `lost`: the steady relaxed hover (rho = 0:
+    two rotors), the spin r_on [rad/s] past which the opposite rotor comes in, and whether
+    the steady spin meets the spin limit and the speed headroom (feasible)."""
+
+    lost: int
+    steady: RelaxedHover
+    r_on: float
+    feasible: bool
+
+    @property
+    def rho(self) -> float:
+        return self.steady.rho
+
+
+def _miss(eq: RelaxedHover, cfg: SpinConfig) -> float:
+    """How far a steady spin is from the limits: > 1 misses the spin limit or the headroom;
+    a rotor beyond its maximum speed (no hover at all) counts beyond any spin (1e6 +)."""
+    if not np.isfinite(eq.spin) or eq.residual > 1e-6 or eq.rho < 0:
+        return np.inf
+    if eq.thrust_margin < 1.0:
+        return 1e6 / eq.thrust_margin
+    return max(eq.body_rate / cfg.spin_limit, (1.0 / eq.thrust_margin) / HEADROOM)
+
+
+@lru_cache(maxsize=256)
+def recovery_plan(v: Vehicle, lost: int, cfg: SpinConfig) -> RecoveryPlan:
+    """Two rotors if their steady spin is within cfg.spin_limit (body rate) with every rotor
+    within HEADROOM of its maximum speed; else three: the fastest steady spin between
+    r_on and the limit (RHO_STEPS tried, the opposite rotor's thrust balancing yaw) that
+    meets both, or if none does, the one that misses least (the larger of the two ratios
+    to their limits). r_on = SPIN_ON_OVER_STAR times the uncontrollable spin."""
+    two = spinning_equilibrium(v, lost)
+    star = abs(uncontrollable_spin(v, lost))
+    sign = np.sign(two.spin) or 1.0
+    r_on = SPIN_ON_OVER_STAR * star
+    best = (_miss(two, cfg), two)
+    if best[0] > 1.0:
+        top = min(abs(two.spin), cfg.spin_limit)
+        spins = list(np.linspace(top, r_on, RHO_STEPS)[:-1])
+        if np.isfinite(two.spin) and abs(two.spin) > top:  # beyond the limit, if need be
+            spins += list(np.geomspace(top, abs(two.spin), RHO_STEPS)[1:-1])
+        guess = None
+        for r in spins:
+            if r < top and best[0] <= 1.0:
+                break
+            eq = relaxed_hover(v, lost, rho=None, spin=float(sign * r), guess=guess)
+            guess = eq if eq.residual < 1e-6 else None
+            miss = _miss(eq, cfg)
+            if miss < best[0] - 1e-12:
+                best = (miss, eq)
+    miss, eq = best
+    if not np.isfinite(miss):
+        raise ValueError(f"vehicle {v.name!r}: no relaxed hover after losing rotor {lost}")
+    r_on = min(r_on, 0.8 * abs(eq.spin))
+    return RecoveryPlan(lost, eq, float(r_on), bool(miss <= 1.0))
+
+
+RHO_OVER = 1.5  # past the steady spin the opposite rotor's ratio keeps growing, to this x rho
+
+
+def _rho_at(plan: RecoveryPlan, r: float) -> float:
+    """The opposite rotor's ratio scheduled on the spin r: 0 below r_on, x^2 of the way
+    x = (r - r_on) / (r_steady - r_on) to the plan's rho, then growing on (2 x - 1) up to
+    RHO_OVER rho, so that a faster spin meets a braking yaw torque even without yaw drag."""
+    if plan.rho == 0.0:
+        return 0.0
+    full = abs(plan.steady.spin)
+    x = (r * np.sign(plan.steady.spin) - plan.r_on) / max(full - plan.r_on, 1e-9)
+    if x <= 0.0:
+        return 0.0
+    s = x * x if x <= 1.0 else 2.0 * x - 1.0
+    return plan.rho * min(s, RHO_OVER)
+
+
+def input_basis(v: Vehicle, lost: int) -> np.ndarray:
+    """(4, N_IN): thrust-difference directions that leave the collective unchanged: column
+    0 the pair's difference, column 1 the pair against the opposite rotor."""
+    a, c = v.remaining_pair(lost)
+    o = v.opposite(lost)
+    N = np.zeros((N_ROTORS, N_IN))
+    N[a - 1, 0], N[c - 1, 0] = 1 / np.sqrt(2), -1 / np.sqrt(2)
+    N[a - 1, 1] = N[c - 1, 1] = 1 / np.sqrt(6)
+    N[o - 1, 1] = -2 / np.sqrt(6)
+    return N
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignPoint:
+    """The quasi-equilibrium at spin r and its linear model: z' = A z + B du_cmd, z = (dp,
+    dq, e1, e2, du (m)); axis n and basis (t1, t2) of the plane across it, in the body; the
+    thrust distribution d (sums to 1); m inputs (1: two rotors, 2: three)."""
+
+    r: float
+    hover: RelaxedHover
+    axis: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    dist: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    m: int
+
+
+def design_point(v: Vehicle, lost: int, r: float, plan: RecoveryPlan,
+                 guess: RelaxedHover | None = None) -> DesignPoint:
+    """Linearisation about the relaxed hover frozen at spin r (see the module docstring):
+
+    (p', q') = J_w (dp, dq) + J_u du          (rate rows of Eq. 8, by central differences)
+    e' = t_i . (de x w_eq + n x dw)            (h' = h x w, h = R^T n_des, e = (t1, t2) . h)
+    du' = K_m (du_cmd - du)                    (first-order motors, Eq. 15)
+    """
+    rho = _rho_at(plan, r)
+    eq = relaxed_hover(v, lost, rho, spin=r, guess=guess)
+    vp = v.pack()
+    mg = v.mass_kg * v.gravity_m_s2
+    m = 1 if rho == 0.0 else 2
+    N = input_basis(v, lost)[:, :m]
+    f0 = np.array(eq.thrusts)
+    w0 = np.array(eq.rates)
+    h = JACOBIAN_STEP
+    n = 4 + m
+    A = np.zeros((n, n))
+    for j in range(2):  # d(p', q') / d(p, q)
+        dw = np.zeros(3)
+        dw[j] = h
+        hi = _rates_dot(v, vp, w0 + dw, f0)
+        lo = _rates_dot(v, vp, w0 - dw, f0)
+        A[0, j], A[1, j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
+    for j in range(m):  # d(p', q') / d(du_j), du in units of m g
+        hi = _rates_dot(v, vp, w0, f0 + N[:, j] * h * mg)
+        lo = _rates_dot(v, vp, w0, f0 - N[:, j] * h * mg)
+        A[0, 4 + j], A[1, 4 + j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
+    axis = eq.axis
+    t1 = np.array([1.0, 0.0, 0.0]) - axis[0] * axis
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(axis, t1)
+    basis = (t1, t2)
+    for i in range(2):
+        for j in range(2):
+            A[2 + i, 2 + j] = basis[i] @ np.cross(basis[j], w0)
+        A[2 + i, 0] = basis[i] @ np.cross(axis, [1.0, 0.0, 0.0])
+        A[2 + i, 1] = basis[i] @ np.cross(axis, [0.0, 1.0, 0.0])
+    km = v.km_up
+    B = np.zeros((n, m))
+    for j in range(m):
+        A[4 + j, 4 + j] = -km
+        B[4 + j, j] = km
+    dist = f0 / f0.sum()
+    return DesignPoint(float(r), eq, axis, t1, t2, dist, A, B, m)
+
+
+def reduced_model(v: Vehicle, lost: int, r: float,
+                  cfg: SpinConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of `design_point` at spin r under the plan of cfg (default SpinConfig())."""
+    plan = recovery_plan(v, lost, cfg or SpinConfig())
+    d = design_point(v, lost, r, plan)
+    return d.A, d.B
+
+
+def _lqr(d: DesignPoint, cfg: SpinConfig) -> np.ndarray:
+    Q = np.diag([cfg.q_rate, cfg.q_rate, cfg.q_axis, cfg.q_axis] + [cfg.q_input] * d.m)
+    Rw = cfg.r_input * np.eye(d.m)
+    P = solve_continuous_are(d.A, d.B, Q, Rw)
+    return np.linalg.solve(Rw, d.B.T @ P)
+
+
+def spin_grid(plan: RecoveryPlan) -> np.ndarray:
+    """The spin rates [rad/s] of the gain table: GRID_LOW to GRID_HIGH times the planned
+    steady spin, in the spin's direction."""
+    top = abs(plan.steady.spin)
+    return np.sign(plan.steady.spin) * np.linspace(GRID_LOW * top, GRID_HIGH * top, N_GRID)
+
+
+def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list[DesignPoint],
+                                                                  np.ndarray]:
+    """The design points and LQR gains K (N_GRID, N_IN, N_Z) on the spin grid (rs, ascending
+    in |r| along the spin's direction) for the loss of rotor `lost`. Where no gain exists
+    (near the uncontrollable spin) or it explodes next to it, or the quasi-equilibrium
+    has no solution, the nearest good point's design is held."""
+    plan = recovery_plan(v, lost, cfg)
+    rs = spin_grid(plan)
+    points: list[DesignPoint | None] = []
+    K = np.full((N_GRID, N_IN, N_Z), np.nan)
+    guess = None
+    order = np.argsort(np.abs(rs))  # continuation outwards from r = 0
+    chosen: dict[int, DesignPoint] = {}
+    for i in order:
+        d = design_point(v, lost, float(rs[i]), plan, guess)
+        if d.hover.residual > 1e-6:
+            continue
+        guess = d.hover
         try:
-            P = solve_continuous_are(A, B, Q, Rw)
+            k = _lqr(d, cfg)
         except (np.linalg.LinAlgError, ValueError):
             continue  # not stabilisable at this spin rate (see uncontrollable_spin)
-        K[i] = (np.linalg.solve(Rw, B.T @ P)).ravel()
-    # Where no gain exists, or it explodes next to the uncontrollable spin rate,
-    # hold the gain of the nearest point with a moderate one.
-    norms = np.linalg.norm(K, axis=1)
+        chosen[int(i)] = d
+        K[i] = 0.0
+        K[i, :d.m, :4] = k[:, :4]
+        K[i, :d.m, 4:4 + d.m] = k[:, 4:]
+    norms = np.linalg.norm(K.reshape(N_GRID, -1), axis=1)
     ok = np.isfinite(norms)
     if not ok.any():
-        raise ValueError("no spin rate in the table admits an LQR gain")
-    cap = GAIN_CAP * np.median(norms[ok])
-    ok &= norms <= cap
+        raise ValueError(f"vehicle {v.name!r}: no spin rate admits an LQR gain after losing "
+                         f"rotor {lost}")
+    ok &= norms <= GAIN_CAP * np.median(norms[ok])
     good = np.flatnonzero(ok)
-    for bad in np.flatnonzero(~ok):
-        K[bad] = K[good[np.argmin(np.abs(good - bad))]]
-    return rs, K
+    for i in range(N_GRID):
+        j = i if ok[i] else int(good[np.argmin(np.abs(good - i))])
+        K[i] = K[j]
+        points.append(chosen[j])
+    return rs, points, K  # type: ignore[return-value]
 
 
-def uncontrollable_spin(v: Vehicle, lost: int) -> float:
-    """Spin rate [rad/s] at which the pair's one torque axis loses the other axis: the rate
-    about the axis across the pair's no longer couples to the rate about the pair's own
-    axis, the body's and the rotors' gyroscopic effects cancelling."""
-    eq = spinning_equilibrium(v, lost)
-    _, e, _ = _pair_geometry(v, lost)
-    across = np.array([-e[1], e[0]])
-
-    def coupling(r: float) -> float:  # d(rate across)'/d(rate about e): affine in r
-        return float(across @ rate_jacobian(v, r, eq.net_rotor_speed) @ e)
-
-    c0, c1 = coupling(0.0), coupling(1.0)
-    return -c0 / (c1 - c0)
-
-
-# Packed layout: gains, then the two gain tables (pair left when rotor 1 or its opposite
-# is lost; the other pair), then the grid.
-(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME) = range(7)
-S_GRID = 7
-S_TABLE_A = S_GRID + N_GRID
-S_TABLE_B = S_TABLE_A + N_GRID * N_Z
-N_SPIN = S_TABLE_B + N_GRID * N_Z
+# ---------------------------------------------------------------------- packed tables
+# Header: gains; then one block per lost rotor: grid start and step, the input basis
+# (4 x N_IN), and per grid point a row of G_* values.
+S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME = range(7)
+S_BLOCKS = 7
+G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
+N_ROW = G_K + N_IN * N_Z
+B_R0, B_STEP, B_BASIS = 0, 1, 2
+B_ROWS = B_BASIS + N_ROTORS * N_IN
+N_BLOCK = B_ROWS + N_GRID * N_ROW
+N_SPIN = S_BLOCKS + N_ROTORS * N_BLOCK
 
 
 @lru_cache(maxsize=64)
@@ -240,18 +574,26 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
-    other = next(k for k in range(2, N_ROTORS + 1) if k != model.opposite(1))
-    rs, ka = gain_table(model, 1, cfg)
-    _, kb = gain_table(model, other, cfg)
-    out[S_GRID:S_GRID + N_GRID] = rs
-    out[S_TABLE_A:S_TABLE_B] = ka.ravel()
-    out[S_TABLE_B:] = kb.ravel()
+    for lost in range(1, N_ROTORS + 1):
+        rs, points, K = gain_table(model, lost, cfg)
+        base = S_BLOCKS + (lost - 1) * N_BLOCK
+        out[base + B_R0] = rs[0]
+        out[base + B_STEP] = rs[1] - rs[0]
+        out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
+        for i, d in enumerate(points):
+            row = base + B_ROWS + i * N_ROW
+            out[row + G_P], out[row + G_Q] = d.hover.rates[0], d.hover.rates[1]
+            out[row + G_AXIS:row + G_AXIS + 3] = d.axis
+            out[row + G_T1:row + G_T1 + 3] = d.t1
+            out[row + G_T2:row + G_T2 + 3] = d.t2
+            out[row + G_DIST:row + G_DIST + N_ROTORS] = d.dist
+            out[row + G_K:row + N_ROW] = K[i].ravel()
     out.flags.writeable = False
     return out
 
 
 def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
-    """Packed gains and LQR tables (cached per model and config: the tables cost ~0.1 s)."""
+    """Packed gains and tables (cached per model and config: they cost about a second)."""
     return _packed(model, cfg).copy()
 
 
@@ -261,13 +603,19 @@ N_SPIN_STATE = 11
 
 
 @jit_inline
+def _interp(sc, row0, row1, wgt, k):
+    return (1.0 - wgt) * sc[row0 + k] + wgt * sc[row1 + k]
+
+
+@jit_inline
 def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
-    """Rotor commands [rad/s] for flight on the pair left after losing rotor `lost`.
+    """Rotor commands [rad/s] for flight on the rotors left after losing rotor `lost`.
 
     y: sensed Euler state; ref: the reference (quadftc.paths); rotor: rotor-speed estimate
-    [rad/s]; sc: packed SpinConfig with gain tables; st: controller state; R, W: 3x3 scratch.
+    [rad/s]; sc: packed SpinConfig with its tables; st: controller state; R, W: 3x3 scratch.
     """
     m, g = vp[V_M], vp[V_G]
+    mg = m * g
     first = st[SS_INIT] < 0.5
     st[SS_INIT] = 1.0
     st[SS_AGE] = 0.0 if first else st[SS_AGE] + dt  # time since the switch [s]
@@ -299,38 +647,102 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             fy = m * a
         else:
             fz = m * (a + g)
-    fz = max(fz, MIN_THRUST_FRACTION * m * g)
+    fz = max(fz, MIN_THRUST_FRACTION * mg)
     horiz = np.sqrt(fx * fx + fy * fy)
     lim = np.tan(sc[S_TILT]) * fz
     if horiz > lim:
         fx *= lim / horiz
         fy *= lim / horiz
     fn = np.sqrt(fx * fx + fy * fy + fz * fz)
-    # Reduced attitude: the desired thrust direction seen in the body, n_b = R^T n_des.
-    h1, h2, _ = to_body(R, fx / fn, fy / fn, fz / fn)
-    # Collective thrust: keep the vertical component m (a_z + g) with the present tilt.
-    thrust = fz / max(R[2, 2], MIN_VERTICAL)
+    # The desired thrust direction seen in the body, h = R^T n_des.
+    hx, hy, hz = to_body(R, fx / fn, fy / fn, fz / fn)
 
-    # Gains scheduled on the sensed spin rate (linear interpolation in the table).
-    r = y[E_R]
-    r0 = sc[S_GRID]
-    step = sc[S_GRID + 1] - r0
-    fidx = min(max((r - r0) / step, 0.0), N_GRID - 1.000001)
+    # The design frozen at the sensed spin rate (linear interpolation in the table).
+    base = S_BLOCKS + (lost - 1) * N_BLOCK
+    fidx = min(max((y[E_R] - sc[base + B_R0]) / sc[base + B_STEP], 0.0), N_GRID - 1.000001)
     j = int(fidx)
     wgt = fidx - j
-    a, b = remaining_pair(vp, lost)
-    table_a = lost - 1 == 0 or lost - 1 == int(vp[V_OPP])
-    base = S_TABLE_A if table_a else S_TABLE_B
-    ex, ey = pair_axis(vp, a, b)
-    tau = pair_torque(vp, a, b, ex, ey, rotor)  # Eq. (14) about the pair's axis
-    z = (y[E_P], y[E_Q], h1, h2, tau)  # deviation from the spinning hover
-    tau_cmd = 0.0
+    row0 = base + B_ROWS + j * N_ROW
+    row1 = row0 + N_ROW
+    nx = _interp(sc, row0, row1, wgt, G_AXIS)
+    ny = _interp(sc, row0, row1, wgt, G_AXIS + 1)
+    nz = _interp(sc, row0, row1, wgt, G_AXIS + 2)
+    # Reduced attitude error across the primary axis, scaled to the angle between h and n
+    # (so that a vehicle upside down is far from its goal, not close to it).
+    e1 = (hx * _interp(sc, row0, row1, wgt, G_T1) + hy * _interp(sc, row0, row1, wgt, G_T1 + 1)
+          + hz * _interp(sc, row0, row1, wgt, G_T1 + 2))
+    e2 = (hx * _interp(sc, row0, row1, wgt, G_T2) + hy * _interp(sc, row0, row1, wgt, G_T2 + 1)
+          + hz * _interp(sc, row0, row1, wgt, G_T2 + 2))
+    across = np.sqrt(e1 * e1 + e2 * e2)
+    if across > 1e-9:
+        angle = np.arctan2(across, hx * nx + hy * ny + hz * nz)
+        e1 *= angle / across
+        e2 *= angle / across
+    # Collective thrust: keep the vertical component with the primary axis's present tilt.
+    n_up = R[2, 0] * nx + R[2, 1] * ny + R[2, 2] * nz
+    thrust = fz / max(n_up, MIN_VERTICAL)
+
+    # Thrust differences now (from the rotor-speed estimate), in units of m g.
+    fsum = 0.0
+    for i in range(N_ROTORS):
+        if _interp(sc, row0, row1, wgt, G_DIST + i) > 1e-9:
+            fsum += vp[V_B + i] * rotor[i] * abs(rotor[i])
+    du1, du2 = 0.0, 0.0
+    for i in range(N_ROTORS):
+        fi = vp[V_B + i] * rotor[i] * abs(rotor[i]) - _interp(sc, row0, row1, wgt,
+                                                               G_DIST + i) * fsum
+        du1 += sc[base + B_BASIS + N_IN * i] * fi / mg
+        du2 += sc[base + B_BASIS + N_IN * i + 1] * fi / mg
+    z0 = y[E_P] - _interp(sc, row0, row1, wgt, G_P)
+    z1 = y[E_Q] - _interp(sc, row0, row1, wgt, G_Q)
+    c1, c2 = 0.0, 0.0
     for k in range(N_Z):
-        gk = (1.0 - wgt) * sc[base + j * N_Z + k] + wgt * sc[base + (j + 1) * N_Z + k]
-        tau_cmd -= gk * z[k]
+        zk = z0 if k == 0 else z1 if k == 1 else e1 if k == 2 else e2 if k == 3 else \
+            du1 if k == 4 else du2
+        c1 -= _interp(sc, row0, row1, wgt, G_K + k) * zk
+        c2 -= _interp(sc, row0, row1, wgt, G_K + N_Z + k) * zk
+
     # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
-    rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
     omax = vp[V_OMAX]
+    rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
     if rate > sc[S_BOOST_RATE] and st[SS_AGE] < sc[S_BOOST_TIME]:
-        thrust = max(thrust, sc[S_BOOST] * (vp[V_B + a] + vp[V_B + b]) * omax**2)
-    allocate_pair(vp, lost, thrust, tau_cmd, omax, omega_out)
+        cap = 0.0
+        for i in range(N_ROTORS):
+            if _interp(sc, row0, row1, wgt, G_DIST + i) > 0.0:
+                cap += vp[V_B + i] * omax * omax
+        thrust = max(thrust, sc[S_BOOST] * cap)
+    # Thrust of each rotor: the distribution d times the collective T plus the differences
+    # lam df; the differences (the attitude) come first: lam = 1 if some T keeps every working
+    # rotor in [0, f_max], else the largest lam for which one does; T then moves as little
+    # as it must.
+    lam = 1.0
+    for i in range(N_ROTORS):
+        di = _interp(sc, row0, row1, wgt, G_DIST + i)
+        if di <= 1e-9:
+            continue
+        dfi = mg * (sc[base + B_BASIS + N_IN * i] * c1 + sc[base + B_BASIS + N_IN * i + 1] * c2)
+        for k in range(N_ROTORS):
+            dk = _interp(sc, row0, row1, wgt, G_DIST + k)
+            if dk <= 1e-9:
+                continue
+            dfk = mg * (sc[base + B_BASIS + N_IN * k] * c1
+                        + sc[base + B_BASIS + N_IN * k + 1] * c2)
+            # rotor i's floor must stay below rotor k's ceiling: -lam dfi/di <= (fk - lam dfk)/dk
+            coef = dfk / dk - dfi / di
+            if coef > 0.0:
+                lam = min(lam, vp[V_B + k] * omax * omax / dk / coef)
+    t_lo, t_hi = 0.0, np.inf
+    for i in range(N_ROTORS):
+        d = _interp(sc, row0, row1, wgt, G_DIST + i)
+        df = lam * mg * (sc[base + B_BASIS + N_IN * i] * c1
+                         + sc[base + B_BASIS + N_IN * i + 1] * c2)
+        if d > 1e-9:
+            t_lo = max(t_lo, -df / d)
+            t_hi = min(t_hi, (vp[V_B + i] * omax * omax - df) / d)
+    thrust = min(t_hi, max(t_lo, thrust))
+    for i in range(N_ROTORS):
+        d = _interp(sc, row0, row1, wgt, G_DIST + i)
+        df = lam * mg * (sc[base + B_BASIS + N_IN * i] * c1
+                         + sc[base + B_BASIS + N_IN * i + 1] * c2)
+        fi = d * thrust + df if d > 1e-9 else 0.0
+        omega_out[i] = min(omax, np.sqrt(max(fi, 0.0) / vp[V_B + i]))

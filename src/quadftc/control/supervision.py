@@ -7,7 +7,8 @@ controller of quadftc.control.spinning).
 Mode MODE_NOMINAL = nominal; mode k (1-4) = rotor k taken as lost; mode MODE_PARTIAL + k =
 rotor k partly lost (scheme 'spin' only: when the estimated lost fraction at isolation is
 below partial_threshold, the nominal allocation is re-weighted instead of switching rotors
-off). The switch latches and may be delayed by switch_delay [s] after isolation.
+off, and escalates to rotor k lost if the estimate reaches the threshold later). A switch
+latches and is delayed by switch_delay [s] after isolation (or escalation).
 """
 
 from __future__ import annotations
@@ -34,16 +35,32 @@ def is_lost_mode(mode):
 
 
 @jit_inline
-def supervisor_step(ss, isolated, severity, t, uc):
-    """Update supervisor state ss from the detector's isolated rotor (0 none) and its
-    estimated lost fraction at time t [s]; returns the mode for the next tick."""
-    if int(uc[U_SCHEME]) == SCHEME_MSSC or ss[SS_MODE] > 0.5:
-        return int(ss[SS_MODE])
-    if isolated > 0 and ss[SS_PENDING] < 0.5:
-        partial = int(uc[U_SCHEME]) == SCHEME_SPIN and severity < uc[U_PARTIAL]
-        ss[SS_PENDING] = isolated + (MODE_PARTIAL if partial else 0)
+def supervisor_step(ss, isolated, severity, estimate, t, uc):
+    """Update supervisor state ss at time t [s] from the detector's isolated rotor (0 none),
+    its estimated lost fraction at isolation (severity) and now (estimate); returns the mode
+    for the next tick.
+
+    Scheme 'spin': a partial loss (severity below partial_threshold) re-weights the
+    allocation; if the estimate later reaches the threshold (a rotor spinning down, a
+    degrading one) the mode escalates to the rotor lost, after its own switch delay.
+    """
+    scheme = int(uc[U_SCHEME])
+    mode = int(ss[SS_MODE])
+    if scheme == SCHEME_MSSC:
+        return mode
+    pending = int(ss[SS_PENDING])
+    if isolated > 0 and pending == MODE_NOMINAL:
+        partial = scheme == SCHEME_SPIN and severity < uc[U_PARTIAL]
+        pending = isolated + (MODE_PARTIAL if partial else 0)
         ss[SS_PENDING_T] = t
-    if ss[SS_PENDING] > 0.5 and t >= ss[SS_PENDING_T] + uc[U_DELAY] - SWITCH_EPS_S:
-        ss[SS_MODE] = ss[SS_PENDING]
-        ss[SS_SWITCH_T] = t
-    return int(ss[SS_MODE])
+    elif scheme == SCHEME_SPIN and pending > MODE_PARTIAL and estimate >= uc[U_PARTIAL]:
+        pending -= MODE_PARTIAL
+        if mode > MODE_NOMINAL:  # already re-weighting: the escalation is a new switch
+            ss[SS_PENDING_T] = t
+    ss[SS_PENDING] = pending
+    if pending != mode and t >= ss[SS_PENDING_T] + uc[U_DELAY] - SWITCH_EPS_S:
+        if mode == MODE_NOMINAL:
+            ss[SS_SWITCH_T] = t
+        ss[SS_MODE] = pending
+        mode = pending
+    return mode

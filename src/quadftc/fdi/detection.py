@@ -1,9 +1,10 @@
-"""Residual-based fault detection (FDD) and isolation (FDI) of Sec. 3.1, for any geometry.
+"""Fault detection (FDD) and isolation (FDI): the paper's angle residuals (Sec. 3.1) and a
+body-rate residual detector, for any geometry.
 
-r1 = phi - phi_ob, r2 = theta - theta_ob. Fault when either leaves [-sigma, sigma] for
-`persistence` consecutive samples (1 = the paper's rule). Isolation: the lost thrust of
-rotor k takes away its torque tau_k (per newton: (y_k, -x_k, -s_k d_k / b_k)), so the
-vehicle turns along -I^-1 tau_k: its roll-pitch part is rotor k's signature in the
+Paper (kind 'paper'): r1 = phi - phi_ob, r2 = theta - theta_ob. Fault when either leaves
+[-sigma, sigma] for `persistence` consecutive samples (1 = the paper's rule). Isolation: the
+lost thrust of rotor k takes away its torque tau_k (per newton: (y_k, -x_k, -s_k d_k / b_k)),
+so the vehicle turns along -I^-1 tau_k: its roll-pitch part is rotor k's signature in the
 (r1, r2) plane. The isolated rotor is the one whose signature direction the residual
 projects on most, beyond the threshold along that direction and strictly more than on
 any other. On the '+' layout the signatures are (0, 1), (1, 0), (0, -1), (-1, 0) and this
@@ -14,39 +15,61 @@ is the paper's four rules exactly:
     motor 4: r1 < -sigma_phi   and |r2| < |r1|
 Detection and isolation latch.
 
-Beyond the paper (fault estimation): the lost fraction of each rotor's thrust is estimated
-all the time from the observer's body-rate innovation: the torque it implies, I innov, is
-projected on the rotor's roll-pitch torque per newton; low-pass filtered over est_tau. At
-isolation the estimate of the isolated rotor tells a partial loss from a complete one.
+Rate (kind 'rate', beyond the paper; docs/detection.md): the observer's body-rate
+innovation nu (sensed angular acceleration minus what the commanded inputs explain, rad/s^2)
+is low-pass filtered over rate_tau; losing thrust dT of rotor k adds -dT g_k to it,
+g_k = I^-1 tau_k (three axes, yaw included). The least-squares lost thrust of each rotor in
+units of its hover thrust H_k, s_k = -(nu . g_k) / (|g_k|^2 H_k), is compared with
+loss_threshold; a fault is declared, and isolated to the rotor of the largest s_k, when that
+s_k passes the threshold for `persistence` samples and the innovation points along -g_k
+(cosine >= FIT_COS).
+
+Fault estimation (both kinds): the lost fraction of each rotor's thrust, from the same
+projection restricted to roll and pitch, low-pass filtered over est_tau. At isolation the
+estimate of the isolated rotor tells a partial loss from a complete one.
 """
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 
 from .._jit import jit_inline
 from .._schema import bounds, frozen
-from ..plant.vehicle import N_ROTORS, V_B, V_I, V_IINV, V_TPT
+from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
-D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM = range(6)
-N_DETECTOR = 6
+(D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
+ D_LOSS_THRESHOLD, D_MODEL_UNC) = range(10)
+N_DETECTOR = 10
+DETECTOR_KINDS = {"paper": 0, "rate": 1}
+KIND_RATE = DETECTOR_KINDS["rate"]
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
 # (0 none), lost-thrust estimates of rotors 1-4, estimate of the isolated rotor at
-# isolation.
-DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY = 0, 1, 2, 3, 4, 8
-N_DET_STATE = 9
+# isolation, filtered rate innovation (3), filtered modelled angular acceleration (3) and
+# its rate of change (3).
+DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY, DS_RATE, DS_MODEL, DS_JERK = (
+    0, 1, 2, 3, 4, 8, 9, 12, 15)
+N_DET_STATE = 18
 NO_MOTOR = 0
 MIN_THRUST_N = 1e-9  # below this a rotor carries nothing to lose
+FIT_COS = 0.7  # rate kind: the filtered innovation must point along -g_k within ~45 deg
 
 
 @frozen
 class DetectorConfig:
-    """Thresholds [rad] on r1 and r2, persistence [samples], the time constant est_tau [s]
-    of the lost-thrust estimate, and confirm: 0 = the paper's rule; > 0 = a fault is
-    declared only when the candidate rotor's estimated lost fraction is at least this
-    (rejects residuals from model mismatch in hard manoeuvres)."""
+    """kind: 'paper' (angle residuals, Sec. 3.1) or 'rate' (body-rate residuals).
+
+    paper: thresholds sigma_phi, sigma_theta [rad] on r1 and r2; confirm: 0 = the paper's
+    rule; > 0 = a fault is declared only when the candidate rotor's estimated lost fraction
+    is at least this (rejects residuals from model mismatch in hard manoeuvres).
+    rate: rate_tau [s], the low-pass time constant of the innovation; loss_threshold, the
+    lost thrust of a rotor, in units of its hover thrust, that raises the alarm;
+    model_uncertainty, the relative error of the model's angular acceleration allowed for
+    on top of it (an adaptive threshold: hard manoeuvres raise it) (quadftc.control.gains.
+    rate_detector sets both from the vehicle and the gyro noise).
+    Both: persistence [samples]; est_tau [s] of the lost-thrust estimate.
+    """
 
     sigma_phi: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
     sigma_theta: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
@@ -54,11 +77,16 @@ class DetectorConfig:
     enabled: bool = True
     est_tau: Annotated[float, bounds(1e-4, 10.0)] = 0.01
     confirm: Annotated[float, bounds(0.0, 1.0)] = 0.0
+    kind: Literal["paper", "rate"] = "paper"
+    rate_tau: Annotated[float, bounds(1e-4, 1.0)] = 0.003
+    loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] = 0.15
+    model_uncertainty: Annotated[float, bounds(0.0, 1.0)] = 0.15
 
     def pack(self) -> np.ndarray:
         return np.array(
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
-             self.est_tau, self.confirm]
+             self.est_tau, self.confirm, DETECTOR_KINDS[self.kind], self.rate_tau,
+             self.loss_threshold, self.model_uncertainty]
         )
 
 
@@ -66,12 +94,26 @@ class DetectorConfig:
 def angle_signature(vp, k):
     """Unit direction in the (r1, r2) plane along which losing rotor k (0-based) turns the
     vehicle: the roll-pitch part of -I^-1 tau_k."""
-    t = V_TPT + 3 * k
-    j = V_IINV
-    ax = -(vp[j] * vp[t] + vp[j + 1] * vp[t + 1] + vp[j + 2] * vp[t + 2])
-    ay = -(vp[j + 3] * vp[t] + vp[j + 4] * vp[t + 1] + vp[j + 5] * vp[t + 2])
+    j = V_SIG + 3 * k
+    ax, ay = -vp[j], -vp[j + 1]
     n = np.sqrt(ax * ax + ay * ay)
     return ax / n, ay / n
+
+
+@jit_inline
+def lost_fraction(vp, k, nx, ny, nz, thrust):
+    """Least-squares lost fraction of rotor k's (0-based) thrust thrust [N] that explains the
+    angular-acceleration residual (nx, ny, nz) [rad/s^2] (nz = 0: roll and pitch only), and
+    the cosine between the residual and -g_k."""
+    j = V_SIG + 3 * k
+    gx, gy, gz = vp[j], vp[j + 1], vp[j + 2]
+    if nz == 0.0:
+        gz = 0.0
+    g2 = gx * gx + gy * gy + gz * gz
+    dot = -(nx * gx + ny * gy + nz * gz)
+    n2 = nx * nx + ny * ny + nz * nz
+    fit = dot / np.sqrt(g2 * n2) if n2 > 0.0 else 0.0
+    return dot / (g2 * thrust), fit
 
 
 @jit_inline
@@ -102,24 +144,67 @@ def estimate_loss(ds, innov, rotor, vp, dc, dt):
     [rad/s]. Losing a fraction s of rotor k's thrust T_k adds -s T_k tau_k to the torque;
     s is the projection of I innov on -tau_k's roll-pitch part, over T_k |tau_k,xy|^2.
     """
-    i = V_I
-    tx = vp[i] * innov[0] + vp[i + 1] * innov[1] + vp[i + 2] * innov[2]
-    ty = vp[i + 3] * innov[0] + vp[i + 4] * innov[1] + vp[i + 5] * innov[2]
     a = dt / (dc[D_EST_TAU] + dt)
     for k in range(N_ROTORS):
         thrust = vp[V_B + k] * rotor[k] * abs(rotor[k])
         if thrust <= MIN_THRUST_N:
             continue
-        t = V_TPT + 3 * k
-        cx, cy = vp[t], vp[t + 1]
-        s = -(tx * cx + ty * cy) / ((cx * cx + cy * cy) * thrust)
+        s, _ = lost_fraction(vp, k, innov[0], innov[1], 0.0, thrust)
         ds[DS_EST + k] += a * (s - ds[DS_EST + k])
 
 
 @jit_inline
-def detector_step(ds, r1, r2, t, dc, vp):
-    """Update detector state ds with residuals r1, r2 [rad] at time t [s]."""
+def filter_innovation(ds, innov, model_acc, dc, dt):
+    """Low-pass filter the rate innovation innov and the modelled angular acceleration
+    model_acc [rad/s^2] over rate_tau (both kinds: the residual is logged)."""
+    a = dt / (dc[D_RATE_TAU] + dt)
+    for i in range(3):
+        ds[DS_RATE + i] += a * (innov[i] - ds[DS_RATE + i])
+        step = a * (model_acc[i] - ds[DS_MODEL + i])
+        ds[DS_MODEL + i] += step
+        ds[DS_JERK + i] = step / dt
+
+
+@jit_inline
+def rate_detector_step(ds, rotor, t, dc, vp):
+    """Rate kind: declare and isolate at time t [s] from the filtered innovation."""
+    if ds[DS_DETECTED] > 0.5:
+        return
+    best, k_best, fit_best = -np.inf, NO_MOTOR, 0.0
+    tau_m = 1.0 / min(vp[V_KM_UP], vp[V_KM_DOWN])
+    for k in range(N_ROTORS):
+        # Lost thrust in units of the rotor's hover thrust: the residual's noise does not
+        # grow when a rotor runs slow, and a fraction of a small thrust is not a fault.
+        hover = vp[V_B + k] * vp[V_HOVER + k] ** 2
+        s, fit = lost_fraction(vp, k, ds[DS_RATE], ds[DS_RATE + 1], ds[DS_RATE + 2], hover)
+        # Adaptive threshold: the model's own acceleration along g_k, and its change over
+        # one motor time constant (a motor faster or slower than modelled), times the
+        # model's relative uncertainty.
+        m, _ = lost_fraction(vp, k, ds[DS_MODEL], ds[DS_MODEL + 1], ds[DS_MODEL + 2], hover)
+        j, _ = lost_fraction(vp, k, ds[DS_JERK], ds[DS_JERK + 1], ds[DS_JERK + 2], hover)
+        s -= dc[D_MODEL_UNC] * (abs(m) + abs(j) * tau_m)
+        if s > best:
+            best, k_best, fit_best = s, k + 1, fit
+    if best >= dc[D_LOSS_THRESHOLD] and fit_best >= FIT_COS:
+        ds[DS_COUNT] += 1.0
+        if ds[DS_COUNT] >= dc[D_PERSIST]:
+            ds[DS_DETECTED] = 1.0
+            ds[DS_TIME] = t
+            ds[DS_MOTOR] = float(k_best)
+            ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k_best - 1]))
+    else:
+        ds[DS_COUNT] = 0.0
+
+
+@jit_inline
+def detector_step(ds, r1, r2, rotor, t, dc, vp):
+    """Update detector state ds at time t [s] from the angle residuals r1, r2 [rad] (paper)
+    or the filtered rate innovation (filter_innovation) with the modelled rotor speeds rotor
+    [rad/s] (rate)."""
     if dc[D_ENABLED] < 0.5:
+        return
+    if int(dc[D_KIND]) == KIND_RATE:
+        rate_detector_step(ds, rotor, t, dc, vp)
         return
     sp, st = dc[D_SIGMA_PHI], dc[D_SIGMA_THETA]
     outside = not (-sp <= r1 <= sp and -st <= r2 <= st)

@@ -35,7 +35,9 @@ from ..plant.model import (
     REST_SPEED,
     euler_f_plus_gu,
     inputs_of,
+    motor_rate,
     rate_model,
+    reaction_torque,
 )
 from ..plant.sensors import wrap_angle
 from ..plant.vehicle import N_ROTORS, V_KM_DOWN, V_KM_UP
@@ -48,9 +50,10 @@ KIND_THEOREM1 = KINDS["theorem1"]
 
 # Observer state slots: x_ob (12), modelled rotor speeds (4), last measurement (12),
 # motor-model decay factors over one tick (speeding up, slowing down), and the
-# innovation of the body-rate model (measured minus modelled p', q', r' [rad/s^2]).
-OS_X, OS_ROTOR, OS_Y, OS_DECAY, OS_INNOV = 0, 12, 16, 28, 30
-N_OBS_STATE = 33
+# innovation of the body-rate model (measured minus modelled p', q', r' [rad/s^2]), rotor
+# speeds at the end of the tick (4), the modelled angular acceleration of the tick (3).
+OS_X, OS_ROTOR, OS_Y, OS_DECAY, OS_INNOV, OS_ROTOR_END, OS_MODEL_ACC = 0, 12, 16, 28, 30, 33, 37
+N_OBS_STATE = 40
 
 
 @frozen
@@ -113,6 +116,18 @@ def observer_init(y, omega0, vp, dt, ost):
 
 
 @jit_inline
+def _inputs(ost, k, omega_cmd, vp):
+    """(u1..u4, Omega) of Eq. (14) and (9) at the modelled rotor speeds ost[k:k+4], with the
+    reaction torque of their acceleration towards omega_cmd on u4."""
+    u1, u2, u3, u4, om = inputs_of(ost[k], ost[k + 1], ost[k + 2], ost[k + 3], vp)
+    u4 += reaction_torque(vp, motor_rate(ost[k], omega_cmd[0], vp),
+                          motor_rate(ost[k + 1], omega_cmd[1], vp),
+                          motor_rate(ost[k + 2], omega_cmd[2], vp),
+                          motor_rate(ost[k + 3], omega_cmd[3], vp))
+    return u1, u2, u3, u4, om
+
+
+@jit_inline
 def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
     """Advance x_ob over one tick with the previous measurement and command.
 
@@ -121,21 +136,32 @@ def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
     (packed); oc: packed ObserverConfig; dt [s].
     """
     k = OS_ROTOR
-    u1, u2, u3, u4, om = inputs_of(ost[k], ost[k + 1], ost[k + 2], ost[k + 3], vp)  # Eq. (14), (9)
+    u1, u2, u3, u4, om = _inputs(ost, k, omega_cmd, vp)  # Eq. (14), (9) with the reaction
     y = OS_Y
     if int(oc[O_KIND]) == KIND_THEOREM1:
         # Eq. (17) with the gain of Eq. (18): f and G at the measured state.
         fa = euler_f_plus_gu(ost, OS_Y, u1, u2, u3, u4, om, vp)
         gain = oc[O_ETA]
-        fp, fq, fr = fa[E_P], fa[E_Q], fa[E_R]  # the rate rows at the measured state
     else:
         fa = euler_f_plus_gu(ost, OS_X, u1, u2, u3, u4, om, vp)
         gain = oc[O_GAIN]
-        fp, fq, fr = rate_model(ost[y + E_P], ost[y + E_Q], ost[y + E_R], u2, u3, u4, om, vp)
-    # Innovation of the rate rows of Eq. (8) at the measured state: fp, fq, fr.
-    ost[OS_INNOV] = (y_new[E_P] - ost[y + E_P]) / dt - fp
-    ost[OS_INNOV + 1] = (y_new[E_Q] - ost[y + E_Q]) / dt - fq
-    ost[OS_INNOV + 2] = (y_new[E_R] - ost[y + E_R]) / dt - fr
+    # Motor model, Eq. (15), integrated exactly over the tick (rotor speeds at its end).
+    for i in range(N_ROTORS):
+        j = OS_ROTOR_END + i
+        decay = ost[OS_DECAY] if omega_cmd[i] >= ost[k + i] else ost[OS_DECAY + 1]
+        ost[j] = omega_cmd[i] + (ost[k + i] - omega_cmd[i]) * decay
+        if abs(ost[j]) < REST_SPEED:  # at rest (see quadftc.plant.model.REST_SPEED)
+            ost[j] = 0.0
+    # Innovation of the rate rows of Eq. (8) at the measured state, the inputs averaged over
+    # the tick (trapezoid: the rotors change speed within it).
+    v1, v2, v3, v4, om_end = _inputs(ost, OS_ROTOR_END, omega_cmd, vp)
+    pr, qr, rr = ost[y + E_P], ost[y + E_Q], ost[y + E_R]
+    fp, fq, fr = rate_model(pr, qr, rr, 0.5 * (u2 + v2), 0.5 * (u3 + v3), 0.5 * (u4 + v4),
+                            0.5 * (om + om_end), vp)
+    ost[OS_INNOV] = (y_new[E_P] - pr) / dt - fp
+    ost[OS_INNOV + 1] = (y_new[E_Q] - qr) / dt - fq
+    ost[OS_INNOV + 2] = (y_new[E_R] - rr) / dt - fr
+    ost[OS_MODEL_ACC], ost[OS_MODEL_ACC + 1], ost[OS_MODEL_ACC + 2] = fp, fq, fr
     limits = oc[O_LIMITS] > 0.5
     for i in range(NE):
         e = ost[OS_Y + i] - ost[OS_X + i]
@@ -149,10 +175,5 @@ def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
             xi = min(lim, max(-lim, xi))
         ost[OS_X + i] = xi
         ost[OS_Y + i] = y_new[i]
-    # Motor model, Eq. (15), integrated exactly over the tick.
     for i in range(N_ROTORS):
-        k = OS_ROTOR + i
-        decay = ost[OS_DECAY] if omega_cmd[i] >= ost[k] else ost[OS_DECAY + 1]
-        ost[k] = omega_cmd[i] + (ost[k] - omega_cmd[i]) * decay
-        if abs(ost[k]) < REST_SPEED:  # at rest (see quadftc.plant.model.REST_SPEED)
-            ost[k] = 0.0
+        ost[OS_ROTOR + i] = ost[OS_ROTOR_END + i]

@@ -45,6 +45,9 @@ LIFTOFF_Z = 0.05  # [m] above the take-off point the vehicle is airborne
 # it is at rest (flushed to 0: decaying further it would reach subnormal numbers, where
 # arithmetic is some 100 times slower; its thrust b O^2 is below 1e-28 N by then).
 REST_SPEED = 1e-12
+# |cos(theta)| is kept at least this in the Euler form: at theta = +-90 deg (a vehicle on its
+# side, after a flip) W and Eq. (16) divide by it; the guard keeps them finite there.
+MIN_COS_THETA = 1e-6
 
 
 # ---------------------------------------------------------------------- rotations
@@ -85,11 +88,20 @@ def to_earth(R, a, b, c):
 
 
 @jit_inline
+def guarded_cos(theta):
+    """cos(theta), at least MIN_COS_THETA in magnitude (sign kept)."""
+    c = np.cos(theta)
+    if abs(c) < MIN_COS_THETA:
+        return MIN_COS_THETA if c >= 0.0 else -MIN_COS_THETA
+    return c
+
+
+@jit_inline
 def euler_matrices(phi, theta, psi, R, W):
     """Eq. (12) R(phi, theta, psi) (ZYX, body->earth) and Eq. (13) W(phi, theta),
     with (phi_dot, theta_dot, psi_dot) = W (p, q, r). Returns (sf, cf, st, ct)."""
     cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
+    ct, st = guarded_cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
     R[0, 0] = ct * cp  # Eq. (12)
     R[0, 1] = sf * st * cp - cf * sp
@@ -163,6 +175,14 @@ def motor_rate(omega_i, omega_cmd_i, vp):
 
 
 @jit_inline
+def reaction_torque(vp, a0, a1, a2, a3):
+    """Yaw torque [N m] on the body from the rotors' accelerations a_i [rad/s^2]:
+    -J_r sum s_i a_i (speeding a ccw rotor up turns the body cw); 0 when the vehicle's
+    rotor_reaction_torque is off (the paper's Eq. 8 omits it)."""
+    return -vp[V_REACT] * vp[V_JR] * net_rotor_speed(vp, a0, a1, a2, a3)
+
+
+@jit_inline
 def rate_model(pr, qr, rr, tx, ty, tz, om, vp):
     """Rate rows of Eq. (8) for a full inertia I: w' = I^-1 (tau - w x (I w + h e_z) - D(w)),
     h = J_tp Omega (the rotors' momentum, Eq. 9), D the body's rotational drag.
@@ -227,12 +247,10 @@ def plant_deriv(x, omega_cmd, eff, wind, vp, dx):
                          eff[2] * x[o + 2] * abs(x[o + 2]), eff[3] * x[o + 3] * abs(x[o + 3]))
     om = net_rotor_speed(vp, eff[0] * x[o], eff[1] * x[o + 1], eff[2] * x[o + 2],
                          eff[3] * x[o + 3])  # Eq. (9), momentum of what is left
-    react = 0.0
     for i in range(N_ROTORS):
         dx[o + i] = motor_rate(x[o + i], omega_cmd[i], vp)  # Eq. (15)
-        react += vp[V_SENSE + i] * eff[i] * dx[o + i]
-    # Reaction of the rotors' acceleration on the body (off in `paper`, as in Eq. 8).
-    u4 -= vp[V_REACT] * vp[V_JR] * react
+    u4 += reaction_torque(vp, eff[0] * dx[o], eff[1] * dx[o + 1], eff[2] * dx[o + 2],
+                          eff[3] * dx[o + 3])
 
     im = 1.0 / vp[V_M]
     # Drag per body axis on the velocity relative to the air, -R D R^T v_a, written with the
@@ -299,7 +317,7 @@ def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, vp):
     phi, pr, theta = xe[k0 + E_PHI], xe[k0 + E_P], xe[k0 + E_THETA]
     qr, psi, rr = xe[k0 + E_Q], xe[k0 + E_PSI], xe[k0 + E_R]
     cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
+    ct, st = guarded_cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
     tt = st / ct
     # Eq. (10) with R of Eq. (12): position rates from body velocities.

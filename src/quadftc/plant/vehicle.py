@@ -311,7 +311,8 @@ V_TPT = V_MIX + 16  # torque per unit thrust, (4 rotors x 3), row-major (12)
 V_ALLOC = V_TPT + 12  # allocation tables: nominal, then motor k lost (5 x 16)
 N_ALLOC_TABLES = 1 + N_ROTORS
 V_MASS_ARM = V_ALLOC + 16 * N_ALLOC_TABLES  # m g times the mean arm [N m]: torque scale
-N_VEHICLE = V_MASS_ARM + 1
+V_SIG = V_MASS_ARM + 1  # angular acceleration per unit thrust I^-1 c_k, (4 x 3) (12)
+N_VEHICLE = V_SIG + 12
 
 
 def allocation_tables(v: Vehicle) -> np.ndarray:
@@ -355,6 +356,7 @@ def _packed(v: Vehicle) -> np.ndarray:
     out[V_TPT:V_TPT + 12] = v.torque_per_thrust().ravel()
     out[V_ALLOC:V_ALLOC + 16 * N_ALLOC_TABLES] = allocation_tables(v).ravel()
     out[V_MASS_ARM] = v.mass_kg * v.gravity_m_s2 * v.arm_m
+    out[V_SIG:V_SIG + 12] = (v.torque_per_thrust() @ inv.T).ravel()
     out.flags.writeable = False
     return out
 

@@ -75,7 +75,9 @@ def _detects(m: dict) -> str:
 
 def _outcome(m: dict) -> str:
     if m["crashed"]:
-        return f"lost: {m['crash_reason']} at {m['crash_time_s']:.3f} s"
+        flip = (f" (flipped at {m['flip_time_s']:.3f} s)" if m["flip_time_s"] is not None
+                else "")
+        return f"lost: {m['crash_reason']} at {m['crash_time_s']:.3f} s{flip}"
     return f"flew to {m['sim_time_s']:.0f} s"
 
 
@@ -158,7 +160,9 @@ def _sensitivity_report(st: Study) -> list[str]:
         L.append(f"| {label} | " + " | ".join(cells) + " |")
     L.append("")
     L.append("The literal runs' flip times are determined to a few milliseconds and their RMSEs "
-             "to about 2 %: their conclusions, not their last digits, are what the model fixes. "
+             "to about 2 %; the tumble after a flip is chaotic, so the time it reaches the "
+             "ground moves by tens of milliseconds: their conclusions, not their last digits, "
+             "are what the model fixes. "
              "The robust MSSC (boundary layer, filtered derivatives) does not chatter, and its "
              "run does not move.\n")
     return L
@@ -313,8 +317,8 @@ def _report(st: Study, figs: list[str]) -> str:
     t1, lu = m("fig3_aftc_theorem1"), m("fig3_aftc_luenberger")
     f2, f4 = m("fig2_no_switching"), m("fig4_pid")
     h1, hl = m("healthy_theorem1"), m("healthy_luenberger")
-    post_t1 = (t1["crash_time_s"] - FAULT_TIME) if t1["crashed"] else None
-    post_lu = (lu["crash_time_s"] - FAULT_TIME) if lu["crashed"] else None
+    post_t1 = (t1["flip_time_s"] - FAULT_TIME) if t1["flip_time_s"] is not None else None
+    post_lu = (lu["flip_time_s"] - FAULT_TIME) if lu["flip_time_s"] is not None else None
     L = []
     w = L.append
     w("# Reproduction of Hwang & Kim (JKIECS 2022), Sec. IV\n")
