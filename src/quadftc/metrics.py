@@ -44,8 +44,7 @@ def metrics_update(mt, t, dt, err, alt_deficit, yaw_rate, cos_tilt, fault_t, has
     """Accumulate one tick: err [m] position error, alt_deficit [m] = z_d - z,
     yaw_rate [rad/s] true body r, cos_tilt: cosine of the angle between body z and earth z
     (R33), at_limit: a healthy rotor commanded at its limit."""
-    if cos_tilt < mt[M_MIN_COS_TILT]:
-        mt[M_MIN_COS_TILT] = cos_tilt
+    mt[M_MIN_COS_TILT] = min(mt[M_MIN_COS_TILT], cos_tilt)
     if cos_tilt < 0.0 and mt[M_FLIP_T] < 0.0:
         mt[M_FLIP_T] = t
     a = abs(yaw_rate)

@@ -46,11 +46,11 @@ from .fdi.detection import (
     DS_DETECTED,
     DS_EST,
     DS_MOTOR,
+    DS_RATE,
     DS_SEVERITY,
     DS_TIME,
     N_DET_STATE,
     DetectorConfig,
-    DS_RATE,
     detector_step,
     estimate_loss,
     filter_innovation,
@@ -169,8 +169,9 @@ class Scenario:
     first). wind: mean wind and gusts. scheme: 'mssc', 'aftc', 'pid' or 'spin' (see
     quadftc.control.supervision). switch_delay [s] after isolation. partial_threshold: with
     scheme 'spin', an estimated lost fraction below it is a partial loss (re-weighted
-    allocation, no rotor switched off); None = the rule of control.gains.partial_loss_limit. path: the reference (quadftc.paths). duration, dt
-    [s]; log_every: ticks between logged samples (0 = no time series). seed: noise seed.
+    allocation, no rotor switched off); None = the rule of control.gains.partial_loss_limit.
+    path: the reference (quadftc.paths). duration, dt [s]; log_every: ticks between logged
+    samples (0 = no time series). seed: noise seed.
     """
 
     plant: Vehicle = PAPER

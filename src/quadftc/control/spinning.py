@@ -52,7 +52,7 @@ from ..plant.model import (
     to_body,
     to_earth,
 )
-from ..plant.vehicle import N_ROTORS, V_B, V_G, V_KM_UP, V_M, V_OMAX, Vehicle
+from ..plant.vehicle import N_ROTORS, V_B, V_G, V_M, V_OMAX, Vehicle
 
 N_GRID = 41  # spin-rate grid points of the gain table
 INT_BAND_M = 0.1  # the position integrator runs only within this error [m]
