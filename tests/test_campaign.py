@@ -269,3 +269,29 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys, addr
     err = capsys.readouterr().err
     assert rc == 2 and address in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_pair_detector_and_gains_reach_the_scenario():
+    """detector = "rate" gives the rule's threshold (or the pair's loss_threshold); off the
+    paper's vehicles the MSSC and observer gains come from the vehicle's rule."""
+    from quadftc import preset
+    from quadftc.control.gains import mssc_gains, observer_gains, rate_detector
+
+    text = (spec_text(vehicles='["physical", "x450"]')
+            + '\n[[pairs]]\nname = "rate"\ncontroller = "spin"\nobserver = "luenberger"\n'
+              'detector = "rate"\n'
+            + '\n[[pairs]]\nname = "rate2"\ncontroller = "spin"\nobserver = "luenberger"\n'
+              'detector = "rate"\nloss_threshold = 0.4\n')
+    spec = parse_spec(text)
+    by = {(g.pair.name, g.vehicle): g for g in spec.groups}
+    scn, row = flight(spec, by[("rate", "x450")], 0)
+    x450 = preset("x450")
+    assert row["detector"] == "rate" and scn.detector.kind == "rate"
+    assert scn.detector.loss_threshold == rate_detector(x450, 0.01, 1e-3).loss_threshold
+    assert scn.mssc == mssc_gains(x450)
+    assert scn.observer.gain == observer_gains(x450).gain != 10.0
+    scn, _ = flight(spec, by[("rate2", "x450")], 0)
+    assert scn.detector.loss_threshold == 0.4
+    scn, row = flight(spec, by[("spin", "physical")], 0)
+    assert scn.detector.kind == "paper" and row["detector"] == "paper"
+    assert scn.mssc.k2 == 20.0 and scn.observer.gain == 10.0  # the report's setting

@@ -96,8 +96,8 @@ def test_noise_flag_widens_the_residuals(tmp_path):
     spreads = []
     for i, noise in enumerate(("0.0005", "0.004")):
         _, scn, data = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--noise",
-                           noise, "--fault-motor", "none", "--duration", "15", "--threshold", "1",
-                           name=f"n{i}")
+                           noise, "--fault-motor", "none", "--duration", "15", "--detector",
+                           "paper", "--threshold", "1", name=f"n{i}")
         assert scn["sensors"]["angle_noise_rad"] == float(noise)
         spreads.append(np.std(data["r1_rad"][data["t_s"] > 11]))
     assert spreads[1] / spreads[0] == pytest.approx(8.0, rel=0.25)  # linear in the noise
@@ -110,7 +110,7 @@ def test_rate_noise_flag_reaches_the_control_effort(tmp_path):
     for i, noise in enumerate(("0", "0.05", "0.2")):
         _, scn, data = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--noise",
                            "0.0005", "--rate-noise", noise, "--fault-motor", "none", "--duration",
-                           "15", "--threshold", "1", name=f"n{i}")
+                           "15", "--detector", "paper", "--threshold", "1", name=f"n{i}")
         assert scn["sensors"]["rate_noise_rad_s"] == float(noise)
         spreads.append(np.std(data["u2_Nm"][data["t_s"] > 11]))
     assert spreads[0] < spreads[1] < spreads[2]
@@ -317,3 +317,32 @@ def test_example_script_runs():
                        text=True, check=False, cwd=ROOT)
     assert p.returncode == 0, p.stderr
     assert p.stdout.count("flew 50 s") == 4 and p.stdout.count("lost (ground") == 4
+
+
+def test_detector_flag_selects_the_rate_detector(tmp_path):
+    """Same flight, paper vs rate detector: the rate detector flags the loss within a few
+    ms (measured 1-2 ms), the paper's angle residuals after about 20 ms."""
+    args = ("--vehicle", "physical", "--controller", "spin", "--noise", "0.002", "--rate-noise",
+            "0.01", "--fault-time", "22", "--duration", "23")
+    m_r, scn_r, _ = run(tmp_path, *args)
+    m_p, scn_p, _ = run(tmp_path, *args, "--detector", "paper", name="p")
+    assert scn_r["detector"]["kind"] == "rate" and scn_p["detector"]["kind"] == "paper"
+    assert m_r["isolated_motor"] == m_p["isolated_motor"] == 1
+    assert m_r["detection_delay_s"] < 0.005
+    assert m_p["detection_delay_s"] > 0.015
+    m_hi, scn_hi, _ = run(tmp_path, *args, "--loss-threshold", "0.9", name="h")
+    assert scn_hi["detector"]["loss_threshold"] == 0.9
+    assert m_hi["detection_delay_s"] > m_r["detection_delay_s"]
+
+
+@pytest.mark.parametrize("args", [("--detector", "rate", "--threshold", "0.1"),
+                                  ("--detector", "paper", "--loss-threshold", "0.3"),
+                                  ("--loss-threshold", "0.3"),
+                                  ("--controller", "spin", "--detector", "rate",
+                                   "--loss-threshold", "1.5")])
+def test_detector_threshold_flags_must_match_the_detector(tmp_path, capsys, args):
+    out = tmp_path / "o"
+    assert main(["run", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "threshold" in err[0]
+    assert not out.exists()

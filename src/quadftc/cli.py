@@ -103,19 +103,29 @@ def _parser() -> _Parser:
     r.add_argument("--gyro-range", type=_number("gyro range [deg/s]", 0.0, lo_open=True,
                                                 hi=1e6),
                    default=2000.0, help="sensed body rates are clipped to +-this [deg/s]")
+    r.add_argument("--detector", choices=["paper", "rate"], default=None,
+                   help="paper: angle residuals (Sec. 3.1); rate: body-rate residuals "
+                        "(docs/detection.md); default: rate with --controller spin, else paper")
     r.add_argument("--threshold", type=_number("threshold [rad]", 0.0, lo_open=True, hi=math.pi),
-                   default=0.02, help="sigma_phi = sigma_theta [rad]")
+                   default=None, help="paper detector: sigma_phi = sigma_theta [rad] "
+                                      "(default: 0.02)")
+    r.add_argument("--loss-threshold", type=_number("loss threshold", 0.0, lo_open=True, hi=1.0),
+                   default=None, help="rate detector: lost thrust, in units of the rotor's "
+                                      "hover thrust, that raises the alarm (default: the rule "
+                                      "of docs/detection.md from the vehicle and --rate-noise)")
     r.add_argument("--persistence", type=_integer("persistence", 1, 10_000), default=None,
                    help="consecutive samples beyond the threshold before a fault is declared "
-                        "(default: 1, the paper; 2 with --controller spin)")
+                        "(default: 1; 2 for the paper detector with --controller spin)")
     r.add_argument("--switch-delay", type=_number("switch delay [s]", 0.0, hi=60.0), default=0.0)
     r.add_argument("--deriv-tau", type=_number("derivative filter tau [s]", 0.0, hi=10.0),
                    default=None,
                    help="MSSC: 0 = the paper's raw backward differences, >0 = filtered "
-                        f"(default: 0; {ROBUST_MSSC.deriv_tau:g} with --controller spin)")
+                        f"(default on paper/physical: 0, {ROBUST_MSSC.deriv_tau:g} with "
+                        "--controller spin; other vehicles: 1/K_m, docs/gains.md)")
     r.add_argument("--boundary", type=_number("boundary layer", 0.0, hi=100.0), default=None,
                    help="MSSC: 0 = the paper's sgn(s), >0 = sat(s/boundary) "
-                        f"(default: 0; {ROBUST_MSSC.boundary:g} with --controller spin)")
+                        f"(default on paper/physical: 0, {ROBUST_MSSC.boundary:g} with "
+                        "--controller spin; other vehicles: 0.05, docs/gains.md)")
     r.add_argument("--path", default="paper", metavar="NAME|FILE",
                    help="paper, hover, circle, figure8, line, waypoints, or a path file "
                         "(.toml or .csv); default: paper (docs/paths.md)")
@@ -226,26 +236,36 @@ def _scenario_from_args(a: argparse.Namespace):
     from pydantic import ValidationError
 
     from ._schema import explain, replace
-    from .control.mssc import MSSCConfig
+    from .control.gains import detector_for, mssc_for, observer_for
     from .fdi.detection import DetectorConfig
     from .fdi.observer import ObserverConfig
     from .paths import load_path
     from .plant.sensors import SensorConfig
     from .plant.vehicle import load_vehicle
     from .simulation import Scenario
-    from .studies.scenarios import ROBUST_MSSC
 
     spin = a.controller == "spin"
     observer: Literal["theorem1", "luenberger"] = a.observer or (
         "luenberger" if spin else "theorem1")
     limits = (a.observer_limits or ("none" if spin else "table2")) == "table2"
-    persistence = a.persistence or (2 if spin else 1)
-    base = ROBUST_MSSC if spin else MSSCConfig()
+    kind: Literal["paper", "rate"] = a.detector or ("rate" if spin else "paper")
+    if kind == "rate" and a.threshold is not None:
+        raise InputError("--threshold is the paper detector's; the rate detector's is "
+                         "--loss-threshold")
+    if kind == "paper" and a.loss_threshold is not None:
+        raise InputError("--loss-threshold is the rate detector's; the paper detector's is "
+                         "--threshold")
+    persistence = a.persistence or (2 if spin and kind == "paper" else 1)
     try:
         vehicle = load_vehicle(a.vehicle)
         path = load_path(a.path)
         faults = _faults_from_args(a)
-        mssc = base
+        mssc = mssc_for(vehicle, robust=spin)
+        thr = 0.02 if a.threshold is None else a.threshold
+        detector = detector_for(vehicle, kind, a.rate_noise, Scenario().dt,
+                                DetectorConfig(thr, thr, persistence))
+        if a.loss_threshold is not None:
+            detector = replace(detector, loss_threshold=a.loss_threshold)
         if a.deriv_tau is not None:
             mssc = replace(mssc, deriv_tau=a.deriv_tau)
         if a.boundary is not None:
@@ -255,8 +275,8 @@ def _scenario_from_args(a: argparse.Namespace):
             faults=faults,
             sensors=SensorConfig(angle_noise_rad=a.noise, rate_noise_rad_s=a.rate_noise,
                                  gyro_range_deg_s=a.gyro_range),
-            observer=ObserverConfig(kind=observer, limits=limits),
-            detector=DetectorConfig(a.threshold, a.threshold, persistence),
+            observer=observer_for(vehicle, ObserverConfig(kind=observer, limits=limits)),
+            detector=detector,
             mssc=mssc,
             scheme=a.controller,
             switch_delay=a.switch_delay,

@@ -490,7 +490,13 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
     mt[M_ISO] = ds[DS_MOTOR]
     mt[M_SWITCH_T] = ss[SS_SWITCH_T] if mode > MODE_NOMINAL else -1.0
     mt[M_MODE] = ss[SS_MODE]
-    mt[M_SEVERITY] = ds[DS_SEVERITY] if ds[DS_MOTOR] > 0.5 else -1.0
+    # The isolated rotor's lost fraction as last estimated: the re-weighting's average in a
+    # partial mode, else the estimator's value (frozen once the rotor is commanded off).
+    k = int(ds[DS_MOTOR])
+    if k > 0:
+        mt[M_SEVERITY] = min(1.0, max(0.0, loss_avg)) if mode > MODE_PARTIAL else min(1.0, max(0.0, ds[DS_EST + k - 1]))
+    else:
+        mt[M_SEVERITY] = -1.0
     return n_logged
 
 

@@ -106,6 +106,37 @@ def physical_robust_mssc() -> MSSCConfig:
     return _mssc(km, 1.0 / km, "paper")
 
 
+PAPER_VEHICLES = ("paper", "physical")  # where the report's settings were found
+
+
+def _is_paper_vehicle(v: Vehicle) -> bool:
+    return any(v == preset(name) for name in PAPER_VEHICLES)
+
+
+def mssc_for(v: Vehicle, robust: bool) -> MSSCConfig:
+    """The MSSC a run, a campaign or an environment flies on vehicle v: on the paper's two
+    vehicles the report's settings (Table 2's gains, or the robust MSSC of the fault-tolerance
+    study when robust); on any other vehicle the rule of mssc_gains (always robust: Table
+    2's gains were chosen for the paper's vehicle)."""
+    if _is_paper_vehicle(v):
+        return physical_robust_mssc() if robust else MSSCConfig()
+    return mssc_gains(v)
+
+
+def observer_for(v: Vehicle, base: ObserverConfig) -> ObserverConfig:
+    """base on the paper's two vehicles (the report's gain 10 1/s); observer_gains elsewhere."""
+    return base if _is_paper_vehicle(v) else observer_gains(v, base)
+
+
+def detector_for(v: Vehicle, kind: Literal["paper", "rate"], gyro_noise_rad_s: float,
+                 dt: float, base: DetectorConfig) -> DetectorConfig:
+    """base for the paper's detector; the rule of rate_detector for the rate detector (base's
+    persistence and est_tau kept)."""
+    if kind == "paper":
+        return base
+    return rate_detector(v, gyro_noise_rad_s, dt, replace(base, kind="rate"))
+
+
 def observer_gains(v: Vehicle, base: ObserverConfig = DEFAULT_OBSERVER) -> ObserverConfig:
     """base with its gain and eta at K_m / 2 of vehicle v."""
     g = motor_bandwidth(v) / OBSERVER_OVER_MOTOR

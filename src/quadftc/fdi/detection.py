@@ -136,6 +136,9 @@ def isolate(r1, r2, sp, st, vp):
     return NO_MOTOR
 
 
+EST_MAX = 2.0  # bound on one sample of the lost-fraction estimate (near-zero thrust)
+
+
 @jit_inline
 def estimate_loss(ds, innov, rotor, vp, dc, dt):
     """Update the lost-thrust fractions of rotors 1-4 from the rate innovation.
@@ -150,6 +153,7 @@ def estimate_loss(ds, innov, rotor, vp, dc, dt):
         if thrust <= MIN_THRUST_N:
             continue
         s, _ = lost_fraction(vp, k, innov[0], innov[1], 0.0, thrust)
+        s = min(EST_MAX, max(-EST_MAX, s))  # a lost fraction is in [0, 1]; noise, a little out
         ds[DS_EST + k] += a * (s - ds[DS_EST + k])
 
 

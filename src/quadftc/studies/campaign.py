@@ -31,9 +31,9 @@ from typing import Annotated, Any, Literal, cast
 import numpy as np
 from pydantic import ValidationError, field_validator
 
-from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen
+from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
 from .._version import __version__
-from ..control.mssc import MSSCConfig
+from ..control.gains import detector_for, mssc_for, observer_for
 from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..paths import check_feasible, load_path
@@ -42,7 +42,6 @@ from ..plant.faults import FAULT_TYPES, Fault, FaultType
 from ..plant.sensors import SensorConfig
 from ..plant.vehicle import N_ROTORS, load_vehicle
 from ..simulation import Scenario, simulate_batch
-from .scenarios import ROBUST_MSSC
 
 
 class SpecError(InputError):
@@ -183,6 +182,8 @@ class Pair:
     persistence: Annotated[int, bounds(1, 10_000)] = 1
     robust_mssc: bool = False
     confirm_loss: Annotated[float, bounds(0.0, 1.0)] = 0.0
+    detector: Literal["paper", "rate"] = "paper"
+    loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] | None = None
 
     def __post_init__(self) -> None:
         if not (0 < len(self.name) <= 200 and self.name.isprintable()):
@@ -388,6 +389,18 @@ def _path(name: str):
     return load_path(name)
 
 
+def _detector(pr: Pair, nominal, spec) -> DetectorConfig:
+    """The pair's detector on the nominal vehicle (the rate detector's threshold by its rule
+    from the spec's gyro noise unless the pair gives loss_threshold)."""
+    base = DetectorConfig(pr.threshold_rad, pr.threshold_rad, pr.persistence,
+                          confirm=pr.confirm_loss)
+    det = detector_for(nominal, pr.detector, spec.sensors.rate_noise_rad_s,
+                       Scenario().dt, base)
+    if pr.detector == "rate" and pr.loss_threshold is not None:
+        det = replace(det, loss_threshold=pr.loss_threshold)
+    return det
+
+
 def _draw_fault(ft: FaultsTable, rng: np.random.Generator) -> Fault:
     motor = int(ft.motors[rng.integers(len(ft.motors))])
     at = round(float(rng.uniform(*ft.time_window_s)), 3)
@@ -429,15 +442,16 @@ def flight(spec: Spec, group: Group, i: int) -> tuple[Scenario, dict[str, Any]]:
     scn = Scenario(
         plant=plant, model=nominal, faults=() if healthy else (fault,),
         sensors=spec.sensors,
-        observer=ObserverConfig(kind=pr.observer, limits=pr.observer_limits),
-        detector=DetectorConfig(pr.threshold_rad, pr.threshold_rad, pr.persistence,
-                                confirm=pr.confirm_loss),
-        mssc=ROBUST_MSSC if pr.robust_mssc else MSSCConfig(),
+        observer=observer_for(nominal, ObserverConfig(kind=pr.observer,
+                                                      limits=pr.observer_limits)),
+        detector=_detector(pr, nominal, spec),
+        mssc=mssc_for(nominal, pr.robust_mssc),
         scheme=pr.controller, path=_path(group.path), duration=spec.campaign.duration_s,
         seed=noise_seed, log_every=0, wind=wind, switch_delay=delay,
     )
     row = {"group": group.index, "pair": pr.name, "controller": pr.controller,
-           "observer": pr.observer, "threshold_rad": pr.threshold_rad,
+           "observer": pr.observer, "detector": pr.detector,
+           "threshold_rad": pr.threshold_rad,
            "persistence": pr.persistence, "confirm_loss": pr.confirm_loss,
            "sweep": group.sweep, "vehicle": group.vehicle, "path": group.path,
            "flight": i, "seed": noise_seed, "healthy": healthy,
