@@ -50,6 +50,20 @@ def _number(kind: str, lo: float | None = None, lo_open: bool = False,
     return parse
 
 
+def _number_list(kind: str, lo: float, hi: float, most: int = 100):
+    one = _number(kind, lo, hi=hi)
+
+    def parse(text: str) -> list[float]:
+        items = [t for t in text.split(",") if t.strip()]
+        if not 1 <= len(items) <= most:
+            raise argparse.ArgumentTypeError(f"{kind}: 1 to {most} comma-separated values, "
+                                             f"got {text!r}")
+        values = sorted({one(t.strip()) for t in items})
+        return values
+    parse.__name__ = kind
+    return parse
+
+
 def _integer(kind: str, lo: int, hi: int | None = None):
     def parse(text: str) -> int:
         try:
@@ -143,6 +157,21 @@ def _parser() -> _Parser:
     c.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask distributed scheduler (e.g. tcp://127.0.0.1:8786); "
                         "default: this machine's cores")
+
+    e = sub.add_parser("envelope", help="sweep the fault-to-switch latency against the fault "
+                       "time, per motor: heat map, CSV and ENVELOPE.md")
+    e.add_argument("--vehicle", default="physical", metavar="NAME|FILE",
+                   help="preset name or vehicle file (default: physical)")
+    e.add_argument("--path", default="paper", metavar="NAME|FILE", help="default: paper")
+    e.add_argument("--max-delay", type=_number("max delay [s]", 0.0, hi=5.0), default=0.3,
+                   help="largest switch delay [s] (default: 0.3)")
+    e.add_argument("--delay-step", type=_number("delay step [s]", 0.0, lo_open=True, hi=5.0),
+                   default=0.025, help="step of the switch delay [s] (default: 0.025)")
+    e.add_argument("--fault-times", type=_number_list("fault times [s]", 0.0, MAX_DURATION_S),
+                   default=None, metavar="T1,T2,...",
+                   help="fault times [s] along the path (default: 12,22,32,42)")
+    e.add_argument("--out", default="out/envelope", help="output folder (default: "
+                   "out/envelope)")
 
     v = sub.add_parser("vehicle", help="print a vehicle as a complete vehicle file (TOML)")
     v.add_argument("name", metavar="NAME|FILE", help="preset name or vehicle file")
@@ -348,6 +377,41 @@ def _cmd_vehicle(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_envelope(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .paths import load_path
+    from .plant.vehicle import load_vehicle
+    from .studies import envelope as E
+
+    vehicle = load_vehicle(a.vehicle)
+    path = load_path(a.path)
+    steps = int(math.floor(a.max_delay / a.delay_step + 1e-9))
+    if steps + 1 > 1000:
+        raise InputError(f"--max-delay / --delay-step gives {steps + 1} delays (at most 1000)")
+    delays = [round(i * a.delay_step, 6) for i in range(steps + 1)]
+    times = a.fault_times or list(E.DEFAULT_FAULT_TIMES_S)
+    E.envelope_scenarios(vehicle, path, delays, times)  # every input checked before flying
+    out = _check_out(a.out)
+    total = len(delays) * len(times) * 4
+    _say(f"quadftc envelope: {total} flights ({len(delays)} delays x {len(times)} fault times "
+         f"x 4 motors) on {vehicle.name}")
+    with tqdm(total=total, unit="flight", file=sys.stderr, dynamic_ncols=True,
+              disable=None) as bar:
+        env = E.run_envelope(vehicle, path, delays, times, progress=bar.update)
+
+    def write(stage: Path) -> None:
+        E.write_csv(env, stage / "envelope.csv")
+        E.figure(env, stage / "envelope.png")
+        (stage / "ENVELOPE.md").write_text(E.markdown(env))
+
+    _write_staged(out, write)
+    best = ", ".join(f"motor {k}: {E._ms(env.largest_survived(k)[0])}" for k in (1, 2, 3, 4))
+    _say(f"quadftc envelope: largest switch delay survived at every fault time: {best} -> "
+         f"{out / 'ENVELOPE.md'}")
+    return 0
+
+
 def _cmd_campaign(a: argparse.Namespace) -> int:
     try:
         import pandas  # noqa: F401
@@ -377,7 +441,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 COMMANDS = {"run": _cmd_run, "paper": _cmd_paper, "campaign": _cmd_campaign,
-            "vehicle": _cmd_vehicle}
+            "envelope": _cmd_envelope, "vehicle": _cmd_vehicle}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -397,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
                 _say(__version__)
                 return 0
             if a.command not in COMMANDS:
-                raise InputError("a command is needed: run, paper, campaign or vehicle "
+                raise InputError("a command is needed: run, paper, campaign, envelope or vehicle "
                                  "(see quadftc --help)")
             return COMMANDS[a.command](a)
     except InputError as e:

@@ -494,7 +494,8 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
     # partial mode, else the estimator's value (frozen once the rotor is commanded off).
     k = int(ds[DS_MOTOR])
     if k > 0:
-        mt[M_SEVERITY] = min(1.0, max(0.0, loss_avg)) if mode > MODE_PARTIAL else min(1.0, max(0.0, ds[DS_EST + k - 1]))
+        est = loss_avg if mode > MODE_PARTIAL else ds[DS_EST + k - 1]
+        mt[M_SEVERITY] = min(1.0, max(0.0, est))
     else:
         mt[M_SEVERITY] = -1.0
     return n_logged

@@ -1,0 +1,188 @@
+"""The survival envelope: fault-to-switch latency against the fault time, per motor.
+
+Every flight is the fault-tolerance study's setting on the chosen vehicle (noise 0.002 rad
+and 0.01 rad/s, gyro clipped at +-2000 deg/s, the rate detector, the spinning controller,
+gains by the vehicle's rules) with a complete loss of one motor at one time along the path;
+the switch to the spinning controller is held back by `switch_delay`, so the latency from
+the fault to the switch is the detection delay (1-3 ms) plus it. A flight survives if it
+does not reach the ground, diverge or turn NaN before its end, FLY_ON_S after the fault.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._schema import InputError
+from ..control.gains import detector_for, mssc_for, observer_for
+from ..fdi.detection import DetectorConfig
+from ..fdi.observer import ObserverConfig
+from ..paths import PathSpec as RefPath
+from ..plant.faults import Fault
+from ..plant.sensors import SensorConfig
+from ..plant.vehicle import N_ROTORS, Vehicle
+from ..simulation import Scenario, simulate_batch
+
+FLY_ON_S = 10.0  # each flight ends this long after the fault [s]
+DEFAULT_LATENCIES_S = tuple(round(0.025 * i, 3) for i in range(13))  # 0-300 ms
+DEFAULT_FAULT_TIMES_S = (12.0, 22.0, 32.0, 42.0)  # along the path (the paper's at 22 s)
+MAX_FLIGHTS = 20_000
+SENSORS = SensorConfig(angle_noise_rad=0.002, rate_noise_rad_s=0.01, gyro_range_deg_s=2000.0)
+COLUMNS = ("motor", "fault_time_s", "switch_delay_s", "latency_s", "survived", "crash_reason",
+           "flip_time_s", "max_tilt_deg", "altitude_loss_m", "rmse_post_fault_m",
+           "detection_delay_s", "isolated_motor")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    vehicle: Vehicle
+    path: RefPath
+    rows: list[dict]
+
+    def largest_survived(self, motor: int) -> tuple[float | None, float | None]:
+        """(L_all, L_any) [s]: the largest switch delay up to which every flight of `motor`
+        survived at every fault time, and the largest any flight survived (None: none)."""
+        rows = [r for r in self.rows if r["motor"] == motor]
+        delays = sorted({r["switch_delay_s"] for r in rows})
+        l_all = None
+        for d in delays:
+            if all(r["survived"] for r in rows if r["switch_delay_s"] == d):
+                l_all = d
+            else:
+                break
+        ok = [r["switch_delay_s"] for r in rows if r["survived"]]
+        return l_all, (max(ok) if ok else None)
+
+
+def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
+                       times: Sequence[float], motors: Sequence[int] = (1, 2, 3, 4),
+                       seed: int = 1) -> list[Scenario]:
+    n = len(latencies) * len(times) * len(motors)
+    if n == 0 or n > MAX_FLIGHTS:
+        raise InputError(f"envelope: {n} flights (1 to {MAX_FLIGHTS})")
+    base = Scenario(
+        plant=v, sensors=SENSORS, scheme="spin", path=path, log_every=0, seed=seed,
+        observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+        detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, Scenario().dt,
+                              DetectorConfig()),
+        mssc=mssc_for(v, robust=True), duration=max(times) + FLY_ON_S,
+        faults=(Fault(motors[0], times[0]),))
+    return [base.with_(faults=(Fault(k, t),), switch_delay=d, duration=t + FLY_ON_S)
+            for k in motors for t in times for d in latencies]
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def run_envelope(v: Vehicle, path: RefPath, latencies: Sequence[float] = DEFAULT_LATENCIES_S,
+                 times: Sequence[float] | None = None, motors: Sequence[int] = (1, 2, 3, 4),
+                 progress: Callable[[int], None] | None = None, chunk: int = 64) -> Envelope:
+    """Fly the envelope (in batches of `chunk`; progress(n) after each)."""
+    if times is None:
+        times = DEFAULT_FAULT_TIMES_S
+    if any(not 1 <= k <= N_ROTORS for k in motors):
+        raise InputError(f"envelope: motors must be 1-{N_ROTORS}, got {list(motors)}")
+    scns = envelope_scenarios(v, path, latencies, times, motors)
+    rows = []
+    for i in range(0, len(scns), chunk):
+        part = scns[i:i + chunk]
+        for scn, res in zip(part, simulate_batch(part), strict=True):
+            m = res.metrics
+            f = scn.faults[0]
+            switch = m["switch_time_s"]
+            rows.append({
+                "motor": f.motor, "fault_time_s": f.at, "switch_delay_s": scn.switch_delay,
+                "latency_s": _num(switch - f.at) if switch is not None else None,
+                "survived": not m["crashed"], "crash_reason": m["crash_reason"],
+                "flip_time_s": m["flip_time_s"], "max_tilt_deg": _num(m["max_tilt_deg"]),
+                "altitude_loss_m": _num(m["altitude_loss_m"]),
+                "rmse_post_fault_m": _num(m["rmse_post_fault_m"]),
+                "detection_delay_s": m["detection_delay_s"],
+                "isolated_motor": m["isolated_motor"]})
+        if progress is not None:
+            progress(len(part))
+    return Envelope(v, path, rows)
+
+
+def write_csv(env: Envelope, file: Path) -> None:
+    with open(file, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in env.rows:
+            w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
+
+
+def _ms(x: float | None) -> str:
+    return "none" if x is None else f"{1e3 * x:.0f} ms"
+
+
+def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
+    """ENVELOPE.md: the setting, the largest latency survived per motor, the grid."""
+    rows = env.rows
+    times = sorted({r["fault_time_s"] for r in rows})
+    delays = sorted({r["switch_delay_s"] for r in rows})
+    det = [r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None]
+    L = [f"# Survival envelope: `{env.vehicle.name}` on path `{env.path.label}`\n",
+         "Complete loss of one motor; the spinning controller takes over `switch delay` after "
+         "the rate detector isolates it (detection "
+         + (f"{1e3 * min(det):.1f}-{1e3 * max(det):.1f} ms after the fault" if det else
+            "never")
+         + f"). Noise 0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs "
+         f"{FLY_ON_S:g} s past the fault; lost = ground contact, divergence or NaN "
+         f"(a flip alone is not). {len(rows)} flights.\n",
+         "| Motor | Largest switch delay survived at every fault time | Largest survived at "
+         "any | Survived (of flights) |", "|---|---|---|---|"]
+    for k in sorted({r["motor"] for r in rows}):
+        l_all, l_any = env.largest_survived(k)
+        mine = [r for r in rows if r["motor"] == k]
+        L.append(f"| {k} | {_ms(l_all)} | {_ms(l_any)} | "
+                 f"{sum(r['survived'] for r in mine)} of {len(mine)} |")
+    L.append("")
+    L.append("Survivors per switch delay (all motors and fault times):\n")
+    L.append("| Switch delay | " + " | ".join(f"{1e3 * d:.0f} ms" for d in delays) + " |")
+    L.append("|---|" + "---|" * len(delays))
+    n_per = len(rows) // max(1, len(delays))
+    L.append("| Survived | " + " | ".join(
+        f"{sum(r['survived'] for r in rows if r['switch_delay_s'] == d)}/{n_per}"
+        for d in delays) + " |")
+    L.append("")
+    L.append("Fault times [s]: " + ", ".join(f"{t:g}" for t in times) + ". The table of "
+             "every flight is envelope.csv.\n")
+    if figure:
+        L.append(f"![envelope]({figure})\n")
+    return "\n".join(L)
+
+
+def figure(env: Envelope, file: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    motors = sorted({r["motor"] for r in env.rows})
+    times = sorted({r["fault_time_s"] for r in env.rows})
+    delays = sorted({r["switch_delay_s"] for r in env.rows})
+    fig, axes = plt.subplots(1, len(motors), figsize=(3.2 * len(motors), 3.2), sharey=True,
+                             squeeze=False)
+    for ax, k in zip(axes[0], motors, strict=True):
+        grid = np.full((len(times), len(delays)), np.nan)
+        for r in env.rows:
+            if r["motor"] == k:
+                i, j = times.index(r["fault_time_s"]), delays.index(r["switch_delay_s"])
+                grid[i, j] = (r["altitude_loss_m"] or 0.0) if r["survived"] else np.nan
+        ax.imshow(np.isfinite(grid), origin="lower", aspect="auto", cmap="RdYlGn", vmin=0,
+                  vmax=1, extent=(-12.5, 1e3 * delays[-1] + 12.5, -0.5, len(times) - 0.5))
+        ax.set_title(f"motor {k}")
+        ax.set_xlabel("switch delay [ms]")
+        ax.set_yticks(range(len(times)), [f"{t:g}" for t in times])
+    axes[0][0].set_ylabel("fault time [s]")
+    fig.suptitle(f"{env.vehicle.name}, path {env.path.label}: survived (green) or lost (red)")
+    fig.tight_layout()
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
