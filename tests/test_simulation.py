@@ -187,7 +187,8 @@ def test_log_columns_match_their_slots():
     for name, slot in slots.items():
         assert S.LOG_COLUMNS[slot] == name
     assert S.LOG_COLUMNS[S.L_NU] == "nu_p_rad_s2" and S.LOG_COLUMNS[S.L_LOSS] == "loss1"
-    assert S.N_LOG == len(S.LOG_COLUMNS) == S.L_LOSS + 4
+    assert S.LOG_COLUMNS[S.L_CMD] == "cmd1_rad_s"
+    assert S.N_LOG == len(S.LOG_COLUMNS) == S.L_CMD + 4
 
 
 def test_effectiveness_is_logged_as_flown():

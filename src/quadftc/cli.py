@@ -173,6 +173,21 @@ def _parser() -> _Parser:
     e.add_argument("--out", default="out/envelope", help="output folder (default: "
                    "out/envelope)")
 
+    rp = sub.add_parser("replay", help="replay a PX4 flight log (or a folder of logs) through "
+                        "the detectors")
+    rp.add_argument("log", metavar="LOG|DIR", help="a .ulg file, or a folder of .ulg files or "
+                    "ulog2csv CSV files")
+    rp.add_argument("--vehicle", default="x450", metavar="NAME|FILE",
+                    help="the vehicle flown (needs a [throttle_map]; default: x450)")
+    rp.add_argument("--labels", default=None, metavar="FILE",
+                    help="CSV log,fault_time_s,motor[,type] to score the replay")
+    rp.add_argument("--detector", choices=["paper", "rate"], default="rate")
+    rp.add_argument("--loss-threshold", type=_number("loss threshold", 0.0, lo_open=True,
+                                                     hi=1.0), default=None,
+                    help="rate detector threshold (default: the rule, from the log's gyro noise)")
+    rp.add_argument("--no-figures", action="store_true")
+    rp.add_argument("--out", default="out/replay", help="output folder (default: out/replay)")
+
     v = sub.add_parser("vehicle", help="print a vehicle as a complete vehicle file (TOML)")
     v.add_argument("name", metavar="NAME|FILE", help="preset name or vehicle file")
     return p
@@ -412,6 +427,75 @@ def _cmd_envelope(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_replay(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .plant.vehicle import load_vehicle
+    from .replay import core, logs
+    from .replay import report as rep
+
+    if a.detector == "paper" and a.loss_threshold is not None:
+        raise InputError("--loss-threshold is the rate detector's")
+    vehicle = load_vehicle(a.vehicle)
+    src = Path(a.log)
+    labels = rep.read_labels(Path(a.labels)) if a.labels else {}
+    folder = src.is_dir()
+    if folder:
+        found = logs.logs_in_folder(src)
+        if not found:
+            raise InputError(f"folder {a.log!r} holds no .ulg file and no ulog2csv log")
+    else:
+        if not src.exists():
+            raise InputError(f"log {a.log!r} does not exist")
+        found = [(src.name, src)]
+    names = {n for n, _ in found}
+    unknown = sorted(set(labels) - names)
+    if unknown:
+        raise InputError(f"labels file names log {unknown[0]!r}, which is not in {a.log!r}")
+    out = _check_out(a.out)
+    results = []
+    with tqdm(total=len(found), unit="log", file=sys.stderr, dynamic_ncols=True,
+              disable=None if folder else True) as bar:
+        for name, where in found:
+            lg = (logs.read_csv_folder(where, name) if where.is_dir() else logs.read_ulog(where))
+            r = core.replay(lg, vehicle, a.detector, a.loss_threshold)
+            results.append((name, r, labels.get(name)))
+            bar.update(1)
+
+    def write_one(dest: Path, name: str, r, label) -> dict:
+        m = {"log": name, **rep.metrics(r, label)}
+        (dest / "metrics.json").write_text(_dump(m))
+        rep.write_series(r, dest / "timeseries.csv")
+        if not a.no_figures:
+            rep.figures(r, dest, f"{name} on {vehicle.name}: {a.detector} detector", label)
+        return m
+
+    def write(stage: Path) -> list[dict]:
+        if not folder:
+            return [write_one(stage, *results[0])]
+        rows = []
+        for name, r, label in results:
+            sub = stage / Path(name).stem
+            sub.mkdir()
+            rows.append(write_one(sub, name, r, label))
+        rep.write_table(rows, stage / "table.csv")
+        (stage / "summary.json").write_text(_dump(rep.summary(rows, bool(labels))))
+        return rows
+
+    rows = _write_staged(out, write)
+    for m in rows:
+        det = (f"alarm at {m['detection_time_s']:.3f} s, motor {m['isolated_motor']}"
+               if m["detected"] else "no alarm")
+        score = ""
+        if m.get("fault_time_s") is not None:
+            score = (" (false alarm)" if m["false_alarm"] else
+                     f" ({1e3 * m['detection_delay_s']:.1f} ms after the fault)"
+                     if m["detection_delay_s"] is not None else " (fault missed)")
+        _say(f"quadftc replay: {m['log']}: {det}{score}; airborne {m['airborne_s']:.1f} s")
+    _say(f"quadftc replay: {len(rows)} log(s) -> {out}")
+    return 0
+
+
 def _cmd_campaign(a: argparse.Namespace) -> int:
     try:
         import pandas  # noqa: F401
@@ -441,7 +525,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 COMMANDS = {"run": _cmd_run, "paper": _cmd_paper, "campaign": _cmd_campaign,
-            "envelope": _cmd_envelope, "vehicle": _cmd_vehicle}
+            "envelope": _cmd_envelope, "replay": _cmd_replay, "vehicle": _cmd_vehicle}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -461,8 +545,8 @@ def main(argv: list[str] | None = None) -> int:
                 _say(__version__)
                 return 0
             if a.command not in COMMANDS:
-                raise InputError("a command is needed: run, paper, campaign, envelope or vehicle "
-                                 "(see quadftc --help)")
+                raise InputError("a command is needed: run, paper, campaign, envelope, replay "
+                                 "or vehicle (see quadftc --help)")
             return COMMANDS[a.command](a)
     except InputError as e:
         print(f"quadftc: error: {e}", file=sys.stderr)

@@ -148,12 +148,14 @@ LOG_COLUMNS = (
     "thrust_dir_x", "thrust_dir_y", "thrust_dir_z",
     "eff1", "eff2", "eff3", "eff4",
     "nu_p_rad_s2", "nu_q_rad_s2", "nu_r_rad_s2", "loss1", "loss2", "loss3", "loss4",
+    "cmd1_rad_s", "cmd2_rad_s", "cmd3_rad_s", "cmd4_rad_s",
 )
 N_LOG = len(LOG_COLUMNS)
 (L_T, L_X, L_Y, L_Z, L_XR, L_YR, L_ZR, L_PHI, L_THETA, L_PSI, L_P, L_Q, L_R, L_OMEGA) = range(14)
 L_R1, L_R2, L_MODE, L_U, L_NX = 17, 18, 19, 20, 24
 L_EFF = 27
 L_NU, L_LOSS = 31, 34  # filtered rate innovation (3), estimated lost fractions (4)
+L_CMD = 38  # rotor speed commands of the tick (clipped to the motors' range) [rad/s]
 
 PAPER = preset("paper")
 PathField = Annotated[PaperPath | HoverPath | CirclePath | Figure8Path | LinePath
@@ -309,9 +311,10 @@ def _crash_code(x):
 
 
 @jit_inline
-def log_row(row, t, x, ref, r1, r2, mode, u, eff, ds):
+def log_row(row, t, x, ref, r1, r2, mode, u, eff, ds, omega_cmd):
     """One row of LOG_COLUMNS: true state, reference, residuals, mode, inputs, effectiveness,
-    and from the detector's state ds its rate residual and lost-fraction estimates."""
+    from the detector's state ds its rate residual and lost-fraction estimates, and the rotor
+    speed commands."""
     row[L_T] = t
     row[L_X], row[L_Y], row[L_Z] = x[X_POS], x[X_POS + 1], x[X_POS + 2]
     row[L_XR], row[L_YR], row[L_ZR] = ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2]
@@ -330,6 +333,7 @@ def log_row(row, t, x, ref, r1, r2, mode, u, eff, ds):
         row[L_NU + i] = ds[DS_RATE + i]
     for i in range(N_ROTORS):
         row[L_LOSS + i] = ds[DS_EST + i]
+        row[L_CMD + i] = omega_cmd[i]
 
 
 @jit
@@ -443,7 +447,7 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
         metrics_update(mt, t, dt, err, ref[REF_POS + 2] - x[X_POS + 2], x[X_RATE + 2], cos_tilt,
                        fault_t, has_fault, at_limit, duration)
         if log_every > 0 and n % log_every == 0:
-            log_row(log[n_logged], t, x, ref, r1, r2, mode, u, eff, ds)
+            log_row(log[n_logged], t, x, ref, r1, r2, mode, u, eff, ds, omega_cmd)
             n_logged += 1
 
         if windy:
@@ -482,7 +486,7 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
 
     if log_every > 0 and mt[M_CRASH] == 0 and n_logged < log.shape[0]:
         reference(path, t_end, ref)  # the state at the end of the flight
-        log_row(log[n_logged], t_end, x, ref, r1, r2, mode, u, eff, ds)
+        log_row(log[n_logged], t_end, x, ref, r1, r2, mode, u, eff, ds, omega_cmd)
         n_logged += 1
     mt[M_T_END] = t_end
     mt[M_DET] = ds[DS_DETECTED]

@@ -175,7 +175,7 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
     o = v.opposite(lost) - 1
     ct = v.torque_per_thrust().T.copy()
     senses, b = v.senses, v.thrust_coefficients
-    share = 0.0 if free_o else 0.5 * rho
+    share = 0.0 if rho is None else 0.5 * rho
 
     def unpack(x):
         p, q = x[0], x[1]

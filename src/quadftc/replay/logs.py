@@ -1,0 +1,165 @@
+"""PX4 flight logs as topics: a ULog file (read with pyulog, the `logs` extra) or a folder of
+ulog2csv CSV files (`<log>_<topic>_<instance>.csv`).
+
+Timestamps are PX4's microseconds, cast to signed integers before anything is subtracted
+(some topics' first sample predates the header's start). Times handed on are seconds since
+the ULog header's start_timestamp; a CSV folder has no header, so its times are the
+timestamps themselves (seconds since boot), which is what ulog2csv writes.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._schema import InputError
+
+REQUIRED = {
+    "actuator_outputs": ("timestamp", "output[0]", "output[1]", "output[2]", "output[3]"),
+    "vehicle_angular_velocity": ("timestamp", "xyz[0]", "xyz[1]", "xyz[2]"),
+    "vehicle_attitude": ("timestamp", "q[0]", "q[1]", "q[2]", "q[3]"),
+    "vehicle_land_detected": ("timestamp", "landed"),
+}
+OPTIONAL = {"vehicle_local_position": ("timestamp", "x", "y", "z", "vx", "vy", "vz")}
+MAX_LOG_BYTES = 2 * 1024**3
+
+
+@dataclass(frozen=True)
+class Log:
+    """name: the log's file name; start_us: the time origin [us]; topics: topic -> field ->
+    array (timestamps as int64 microseconds)."""
+
+    name: str
+    start_us: int
+    topics: dict[str, dict[str, np.ndarray]]
+
+    def times(self, topic: str, field: str = "timestamp") -> np.ndarray:
+        """Seconds since start_us of a topic's timestamps (timestamp_sample where asked)."""
+        d = self.topics[topic]
+        ts = d[field] if field in d else d["timestamp"]
+        return (ts.astype(np.int64) - self.start_us) / 1e6
+
+    def field(self, topic: str, name: str) -> np.ndarray:
+        return self.topics[topic][name].astype(float)
+
+
+def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
+    for topic, fields in REQUIRED.items():
+        if topic not in topics:
+            raise InputError(f"{where}: topic {topic!r} is missing (replay needs "
+                             f"{', '.join(REQUIRED)})")
+        missing = [f for f in fields if f not in topics[topic]]
+        if missing:
+            raise InputError(f"{where}: topic {topic!r} has no field {missing[0]!r}")
+        n = len(topics[topic]["timestamp"])
+        if n < 2 and topic != "vehicle_land_detected":
+            raise InputError(f"{where}: topic {topic!r} has {n} samples")
+        if n == 0:
+            raise InputError(f"{where}: topic {topic!r} has no samples")
+    for topic, fields in OPTIONAL.items():
+        if topic in topics and any(f not in topics[topic] for f in fields):
+            del topics[topic]
+
+
+def _signed(a: np.ndarray) -> np.ndarray:
+    return a.astype(np.int64) if a.dtype.kind in "ui" else a
+
+
+def read_ulog(file: Path) -> Log:
+    try:
+        from pyulog import ULog
+    except ImportError:
+        raise InputError("reading .ulg files needs the 'logs' extra (pyulog): "
+                         "pip install 'quadftc[logs]'") from None
+    if not file.is_file():
+        raise InputError(f"log {str(file)!r} is not a file")
+    if file.stat().st_size > MAX_LOG_BYTES:
+        raise InputError(f"log {str(file)!r} is larger than {MAX_LOG_BYTES >> 30} GiB")
+    with open(file, "rb") as fh:
+        if fh.read(7) != b"ULog\x01\x12\x35":
+            raise InputError(f"log {str(file)!r} is not a ULog file (no ULog header)")
+    wanted = list(REQUIRED) + list(OPTIONAL)
+    try:
+        ulog = ULog(str(file), wanted, parse_header_only=False)
+    except Exception as e:  # pyulog raises many kinds on a damaged file
+        raise InputError(f"log {str(file)!r} could not be read: "
+                         f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+                         ) from None
+    if not ulog.data_list:
+        raise InputError(f"log {str(file)!r} holds no logged data (truncated or empty)")
+    topics: dict[str, dict[str, np.ndarray]] = {}
+    for d in ulog.data_list:
+        if d.multi_id == 0 and d.name in wanted:
+            topics[d.name] = {k: _signed(np.asarray(v)) for k, v in d.data.items()}
+    _check(topics, f"log {file.name!r}")
+    return Log(file.name, int(ulog.start_timestamp), topics)
+
+
+def read_csv_folder(folder: Path, log: str | None = None) -> Log:
+    """The topics of one log in a ulog2csv folder (`log`: its name; None = the only one)."""
+    found: dict[str, dict[str, Path]] = {}
+    wanted = set(REQUIRED) | set(OPTIONAL)
+    for f in sorted(folder.glob("*.csv")):
+        for topic in wanted:
+            suffix = f"_{topic}_0.csv"
+            if f.name.endswith(suffix):
+                found.setdefault(f.name[: -len(suffix)], {})[topic] = f
+    if not found:
+        raise InputError(f"folder {str(folder)!r} holds no ulog2csv files of the topics "
+                         f"{', '.join(REQUIRED)}")
+    if log is None:
+        if len(found) > 1:
+            raise InputError(f"folder {str(folder)!r} holds {len(found)} logs; name one")
+        log = next(iter(found))
+    if log not in found:
+        raise InputError(f"folder {str(folder)!r} has no log {log!r}")
+    topics = {}
+    for topic, f in found[log].items():
+        topics[topic] = _read_csv(f)
+    _check(topics, f"log {log!r}")
+    return Log(log, 0, topics)
+
+
+def _read_csv(f: Path) -> dict[str, np.ndarray]:
+    try:
+        with open(f, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{f.name}: cannot be read ({type(e).__name__})") from None
+    if not rows:
+        raise InputError(f"{f.name}: empty file")
+    head, body = rows[0], rows[1:]
+    try:
+        data = np.array(body, dtype=float).reshape(len(body), len(head))
+    except ValueError:
+        raise InputError(f"{f.name}: not a table of numbers under its header") from None
+    if not np.isfinite(data).all():
+        raise InputError(f"{f.name}: holds a value that is not finite")
+    out = {}
+    for j, name in enumerate(head):
+        col = data[:, j]
+        out[name] = col.astype(np.int64) if name.startswith("timestamp") else col
+    return out
+
+
+def load_log(path: Path) -> Log:
+    """A ULog file, or a ulog2csv folder holding one log."""
+    if path.is_dir():
+        return read_csv_folder(path)
+    if not path.exists():
+        raise InputError(f"log {str(path)!r} does not exist")
+    return read_ulog(path)
+
+
+def logs_in_folder(folder: Path) -> list[tuple[str, Path]]:
+    """(name, file-or-folder) of every log under folder: .ulg files (any depth), else the
+    logs of a ulog2csv folder."""
+    ulgs = sorted(folder.rglob("*.ulg"))
+    if ulgs:
+        return [(f.name, f) for f in ulgs]
+    suffix = "_actuator_outputs_0.csv"
+    names = sorted(f.name[: -len(suffix)] for f in folder.glob(f"*{suffix}"))
+    return [(n, folder) for n in names]

@@ -1,0 +1,187 @@
+"""Outputs of a replay: metrics.json, a time series CSV, figures; labels; folder summaries."""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._schema import InputError
+from ..plant.vehicle import N_ROTORS
+from .core import Replay
+
+MAX_LABELS = 100_000
+SERIES_COLUMNS = ("t_s", "nu_p_rad_s2", "nu_q_rad_s2", "nu_r_rad_s2",
+                  *(f"loss{k}" for k in range(1, N_ROTORS + 1)), "r1_rad", "r2_rad",
+                  *(f"cmd{k}_rad_s" for k in range(1, N_ROTORS + 1)), "airborne", "active")
+
+
+@dataclass(frozen=True)
+class Label:
+    log: str
+    fault_time_s: float
+    motor: int
+    type: str | None = None
+
+
+def read_labels(file: Path) -> dict[str, Label]:
+    """A labels CSV: header log,fault_time_s,motor[,type]; one row per log."""
+    try:
+        with open(file, newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    except FileNotFoundError:
+        raise InputError(f"labels file {str(file)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"labels file {str(file)!r} cannot be read "
+                         f"({type(e).__name__})") from None
+    if len(rows) > MAX_LABELS:
+        raise InputError(f"labels file {str(file)!r}: {len(rows)} rows (at most {MAX_LABELS})")
+    need = {"log", "fault_time_s", "motor"}
+    if not rows or not need <= set(rows[0]):
+        raise InputError(f"labels file {str(file)!r}: the header must be "
+                         "log,fault_time_s,motor (and optionally type)")
+    out: dict[str, Label] = {}
+    for i, r in enumerate(rows, start=2):
+        where = f"labels file {file.name!r} line {i}"
+        try:
+            t = float(r["fault_time_s"])
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: fault_time_s {r['fault_time_s']!r} is not a number"
+                             ) from None
+        if not math.isfinite(t) or abs(t) > 1e7:
+            raise InputError(f"{where}: fault_time_s {r['fault_time_s']!r} is out of range")
+        if r["motor"] not in {str(k) for k in range(1, N_ROTORS + 1)}:
+            raise InputError(f"{where}: motor {r['motor']!r} must be 1-{N_ROTORS}")
+        name = (r["log"] or "").strip()
+        if not name:
+            raise InputError(f"{where}: log is empty")
+        if name in out:
+            raise InputError(f"{where}: log {name!r} is labelled twice")
+        out[name] = Label(name, t, int(r["motor"]), (r.get("type") or None))
+    return out
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def metrics(rp: Replay, label: Label | None) -> dict:
+    p = rp.prepared
+    m: dict = {
+        "detector": rp.detector.kind,
+        "loss_threshold": rp.detector.loss_threshold if rp.detector.kind == "rate" else None,
+        "grid_dt_s": p.dt, "gyro_noise_rad_s": _num(p.gyro_noise_rad_s),
+        "detected": rp.detected, "detection_time_s": _num(rp.detection_time_s),
+        "isolated_motor": rp.isolated_motor,
+        "estimated_effectiveness": [_num(e) for e in rp.estimated_effectiveness],
+        "airborne_s": float(p.airborne.sum() * p.dt),
+    }
+    if label is not None:
+        t_det = rp.detection_time_s
+        m["fault_time_s"] = label.fault_time_s
+        m["fault_motor"] = label.motor
+        m["false_alarm"] = bool(t_det is not None and t_det < label.fault_time_s)
+        m["detection_delay_s"] = (_num(t_det - label.fault_time_s)
+                                  if t_det is not None and t_det >= label.fault_time_s else None)
+        m["isolation_correct"] = (rp.isolated_motor == label.motor
+                                  if t_det is not None and not m["false_alarm"] else None)
+    else:
+        m["false_alarm"] = None  # unknown without a label
+    return m
+
+
+def write_series(rp: Replay, file: Path) -> None:
+    p = rp.prepared
+    data = np.column_stack([rp.series, p.cmd, p.airborne.astype(float),
+                            p.active.astype(float)])
+    np.savetxt(file, data, delimiter=",", header=",".join(SERIES_COLUMNS), comments="",
+               fmt="%.9g")
+
+
+def figures(rp: Replay, out: Path, title: str, label: Label | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    p = rp.prepared
+    t = rp.series[:, 0]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax = axes[0]
+    for k in range(N_ROTORS):
+        ax.plot(t, rp.series[:, 4 + k], lw=0.8, label=f"motor {k + 1}")
+    if rp.detector.kind == "rate":
+        ax.axhline(rp.detector.loss_threshold, color="k", ls="--", lw=0.8, label="threshold")
+    ax.set_ylabel("estimated lost fraction")
+    ax.set_ylim(-0.5, 1.5)
+    ax.legend(loc="upper left", fontsize=7, ncol=5)
+    ax = axes[1]
+    for k, name in enumerate("pqr"):
+        ax.plot(t, rp.series[:, 1 + k], lw=0.8, label=f"{name}' residual")
+    ax.set_ylabel("rate residual [rad/s^2]")
+    ax.set_xlabel("time since the log's start [s]")
+    ax.legend(loc="upper left", fontsize=7)
+    for ax in axes:
+        air = t[p.airborne]
+        if len(air):
+            ax.axvspan(air[0], air[-1], color="0.92", zorder=0)
+        if rp.detection_time_s is not None:
+            ax.axvline(rp.detection_time_s, color="r", lw=0.8)
+        if label is not None:
+            ax.axvline(label.fault_time_s, color="g", lw=0.8, ls=":")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "residuals.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 3))
+    for k in range(N_ROTORS):
+        ax.plot(t, np.clip(1.0 - rp.series[:, 4 + k], -0.5, 1.5), lw=0.8,
+                label=f"motor {k + 1}")
+    ax.set_ylabel("estimated effectiveness")
+    ax.set_xlabel("time since the log's start [s]")
+    ax.legend(fontsize=7, ncol=4)
+    fig.tight_layout()
+    fig.savefig(out / "effectiveness.png", dpi=110)
+    plt.close(fig)
+
+
+def summary(rows: list[dict], labelled: bool) -> dict:
+    """Delays, isolation and false alarms per flight hour over a folder's replays."""
+    hours = sum(r["airborne_s"] for r in rows) / 3600.0
+    s: dict = {"logs": len(rows), "detected": sum(bool(r["detected"]) for r in rows),
+               "airborne_h": hours}
+    if labelled:
+        d = [r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None]
+        fa = sum(bool(r["false_alarm"]) for r in rows)
+        iso = [r["isolation_correct"] for r in rows if r["isolation_correct"] is not None]
+        s.update({
+            "false_alarms": fa,
+            "false_alarms_per_flight_hour": (fa / hours) if hours > 0 else None,
+            "detection_delay_s": ({"p50": float(np.percentile(d, 50)),
+                                   "p95": float(np.percentile(d, 95)), "max": float(max(d))}
+                                  if d else None),
+            "isolation_rate": (sum(iso) / len(iso)) if iso else None,
+        })
+    return s
+
+
+def write_table(rows: list[dict], file: Path) -> None:
+    keys = ["log", "detected", "detection_time_s", "isolated_motor", "false_alarm",
+            "fault_time_s", "fault_motor", "detection_delay_s", "isolation_correct",
+            "airborne_s", *(f"effectiveness{k}" for k in range(1, N_ROTORS + 1))]
+    with open(file, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            flat = dict(r)
+            for k, e in enumerate(r["estimated_effectiveness"], start=1):
+                flat[f"effectiveness{k}"] = e
+            w.writerow({k: ("" if flat.get(k) is None else flat.get(k)) for k in keys})
+
+
+ProgressFn = Callable[[int], None]

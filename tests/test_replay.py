@@ -1,0 +1,136 @@
+"""Log replay: a simulated flight written as a PX4 log replays to the in-loop alarm; the
+shared RflyMAD logs (when present) are flagged on time; every bad input is refused."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadftc import Fault, ObserverConfig, Scenario, load_path, preset, simulate
+from quadftc.cli import main
+from quadftc.control.gains import detector_for, mssc_for, observer_for
+from quadftc.fdi.detection import DetectorConfig
+from quadftc.replay import read_csv_folder, replay
+from quadftc.replay.export import GYRO_HZ, write_px4_csv
+
+X450 = preset("x450")
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "logs" / "rflymad"
+TRIGGERS = {"TestCase_1_1000000000": 33.012, "TestCase_1_2000000000": 19.113,
+            "TestCase_7_1000000006": 34.137, "TestCase_7_2000000006": 19.112}
+
+
+def _flight(fault: Fault) -> Scenario:
+    v = X450
+    return Scenario(plant=v, scheme="spin", path=load_path("paper"), duration=13.0, log_every=1,
+                    faults=(fault,), mssc=mssc_for(v, True),
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=detector_for(v, "rate", 0.0, 1e-3, DetectorConfig()))
+
+
+@pytest.mark.parametrize("fault,tol", [
+    (Fault(1, 12.0, type="off"), 1.0 / GYRO_HZ), (Fault(3, 12.0, type="loss"), 1.0 / GYRO_HZ),
+    (Fault(2, 12.0, type="stuck", speed=0.0), 3.0 / GYRO_HZ)])
+def test_round_trip_replays_to_the_in_loop_alarm(tmp_path, fault, tol):
+    """Within one 250 Hz log sample for a thrust lost at once; a rotor spinning down over
+    its 20 ms lag crosses the threshold on a slope, measured 11 ms apart (3 samples)."""
+    res = simulate(_flight(fault))
+    m = res.metrics
+    assert m["isolated_motor"] == fault.motor
+    write_px4_csv(res, X450, tmp_path, "flight")
+    r = replay(read_csv_folder(tmp_path), X450)
+    assert r.isolated_motor == fault.motor
+    assert 0.0 <= r.detection_time_s - m["detection_time_s"] <= tol + 1e-9
+    # The same folder through the CLI, scored by a labels file.
+    labels = tmp_path / "labels.csv"
+    labels.write_text(f"log,fault_time_s,motor\nflight,12.0,{fault.motor}\n")
+    out = tmp_path / "out"
+    assert main(["replay", str(tmp_path), "--labels", str(labels), "--out", str(out),
+                 "--no-figures"]) == 0
+    import json
+    mm = json.loads((out / "flight" / "metrics.json").read_text())
+    assert mm["isolated_motor"] == fault.motor and mm["false_alarm"] is False
+    assert mm["detection_delay_s"] == pytest.approx(r.detection_time_s - 12.0)
+    assert (out / "table.csv").exists() and (out / "summary.json").exists()
+
+
+def test_replay_without_a_fault_raises_no_alarm(tmp_path):
+    scn = _flight(Fault(1, 12.0)).with_(faults=())
+    write_px4_csv(simulate(scn), X450, tmp_path, "calm")
+    r = replay(read_csv_folder(tmp_path), X450)
+    assert not r.detected and r.isolated_motor is None
+    assert np.allclose(r.estimated_effectiveness, 1.0, atol=0.05)
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+@pytest.mark.parametrize("name", sorted(TRIGGERS))
+def test_shared_rflymad_logs_are_flagged_on_time(name):
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    from quadftc.replay import read_ulog
+
+    r = replay(read_ulog(SHARED / name / f"{name}.ulg"), X450)
+    delay = r.detection_time_s - TRIGGERS[name]
+    assert 0.0 < delay <= 0.060  # measured 13.5-22 ms
+    assert r.isolated_motor == 1
+    assert r.estimated_effectiveness[0] <= 0.2  # measured 0.0-0.17
+    assert min(r.estimated_effectiveness[1:]) > 0.8
+
+
+def _csv_log(folder: Path, landed: int = 0, drop: str | None = None) -> None:
+    res = simulate(_flight(Fault(1, 12.0)).with_(duration=3.0, faults=()))
+    write_px4_csv(res, X450, folder, "x")
+    if drop:
+        (folder / f"x_{drop}_0.csv").unlink()
+    if landed:
+        (folder / "x_vehicle_land_detected_0.csv").write_text("timestamp,landed\n0,1\n")
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("not_ulog", "not a ULog file"), ("truncated", "no logged data"), ("missing_topic",
+                                                              "vehicle_land_detected"),
+    ("ground_only", "airborne"), ("vehicle", "vehicle"), ("labels", "not in"),
+    ("no_throttle_map", "throttle_map"), ("missing", "does not exist")])
+def test_bad_replay_inputs_exit_2_with_one_line(tmp_path, capsys, case, needle):
+    src = tmp_path / "in"
+    src.mkdir()
+    args = []
+    if case == "not_ulog":
+        (src / "a.ulg").write_text("hello\n")
+        args = [str(src / "a.ulg")]
+    elif case == "truncated":
+        (src / "a.ulg").write_bytes(b"ULog\x01\x12\x35" + bytes(40))
+        args = [str(src / "a.ulg")]
+    elif case == "missing_topic":
+        _csv_log(src, drop="vehicle_land_detected")
+        args = [str(src)]
+    elif case == "ground_only":
+        _csv_log(src, landed=1)
+        args = [str(src)]
+    elif case == "vehicle":
+        _csv_log(src)
+        args = [str(src), "--vehicle", "no_such_vehicle"]
+    elif case == "labels":
+        _csv_log(src)
+        (tmp_path / "l.csv").write_text("log,fault_time_s,motor\nother,1.0,1\n")
+        args = [str(src), "--labels", str(tmp_path / "l.csv")]
+    elif case == "no_throttle_map":
+        _csv_log(src)
+        args = [str(src), "--vehicle", "physical"]
+    elif case == "missing":
+        args = [str(src / "nothing.ulg")]
+    out = tmp_path / "out"
+    assert main(["replay", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+def test_a_truncated_shared_log_is_refused(tmp_path, capsys):
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    name = "TestCase_1_2000000000"
+    data = (SHARED / name / f"{name}.ulg").read_bytes()
+    (tmp_path / "cut.ulg").write_bytes(data[:150_000])  # about the first second
+    out = tmp_path / "out"
+    assert main(["replay", str(tmp_path / "cut.ulg"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cut.ulg" in err[0] and not out.exists()
