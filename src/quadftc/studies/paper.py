@@ -431,9 +431,16 @@ def _report(st: Study, figs: list[str]) -> str:
 
 def write_study(out: Path) -> str:
     """Run the study, write figures, REPORT.md and paper_metrics.json into out."""
+    from ..paths import PATH_NAMES
+    from . import envelope as E
+
     st = run_study()
     figs = _figures(st, out)
-    (out / "REPORT.md").write_text(_report(st, figs))
+    env = E.run_envelope(PHYSICAL, PATH_NAMES["paper"])
+    E.write_csv(env, out / "envelope.csv")
+    E.figure(env, out / "envelope.png")
+    section = E.markdown(env).replace("# Survival envelope", "## Survival envelope", 1)
+    (out / "REPORT.md").write_text(_report(st, figs) + "\n" + section)
     metrics = {name: r.metrics for name, r in st.runs.items()}
     (out / "paper_metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     t1 = st.m("fig3_aftc_theorem1")
