@@ -10,9 +10,8 @@ import os
 import statistics
 import time
 
-from quadftc.scenarios import PHYSICAL_STUDY
-
 from quadftc import Fault, ObserverConfig, Scenario, simulate, simulate_batch
+from quadftc.studies.scenarios import PHYSICAL_STUDY
 
 
 def single(scn: Scenario, repeats: int = 15) -> tuple[float, float]:
@@ -39,7 +38,7 @@ def main() -> None:
         "200 healthy AFTC 50 s runs": [Scenario(scheme="aftc", log_every=0, seed=i)
                                        for i in range(200)],
         "200 spin runs, physical, noise, random motor lost at 12-45 s":
-            [PHYSICAL_STUDY.with_(seed=i, log_every=0, fault=Fault(1 + i % 4, 12.0 + (i % 34)))
+            [PHYSICAL_STUDY.with_(seed=i, log_every=0, faults=Fault(1 + i % 4, 12.0 + (i % 34)))
              for i in range(200)],
     }
     for name, scns in batches.items():

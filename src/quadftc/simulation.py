@@ -26,7 +26,7 @@ from .control.allocation import (
     allocation_tables,
     reweight,
 )
-from .control.mssc import N_MSSC_STATE, N_WORK, MSSCConfig, mssc_control
+from .control.mssc import C_K2, N_MSSC_STATE, N_WORK, MSSCConfig, mssc_control
 from .control.pid import N_PID_STATE, PIDConfig, pid_control
 from .control.spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
 from .control.supervision import (
@@ -108,7 +108,10 @@ from .plant.disturbances import (
 )
 from .plant.faults import N_FAULT_STATE, Fault, fault_step, first_fault, pack_faults
 from .plant.model import (
+    E_P,
     E_PHI,
+    E_Q,
+    E_R,
     E_THETA,
     NE,
     NX,
@@ -124,7 +127,7 @@ from .plant.model import (
     rk4_step,
 )
 from .plant.sensors import SensorConfig, measure, sensor_init
-from .plant.vehicle import N_ROTORS, V_HOVER, V_OMAX, V_OMIN, Vehicle, preset
+from .plant.vehicle import N_ROTORS, V_HOVER, V_I, V_OMAX, V_OMIN, Vehicle, preset
 
 R_DT, R_DURATION, R_LOG_EVERY, R_X0, R_Y0, R_FAULT_T = range(6)
 N_RUN = 6
@@ -336,71 +339,182 @@ def log_row(row, t, x, ref, r1, r2, mode, u, eff, ds, omega_cmd):
         row[L_CMD + i] = omega_cmd[i]
 
 
+# The loop's state: one flat array (scalars, then each component's state), so that a run
+# can stop after any tick and go on (quadftc.envs steps it; run_core flies it to the end).
+(LS_N, LS_MODE, LS_LOSS_AVG, LS_AIRBORNE, LS_R1, LS_R2, LS_LOGGED, LS_T_END, LS_DONE,
+ LS_WINDY) = range(10)
+C_X = 10
+C_Y = C_X + NX
+C_OST = C_Y + NE
+C_DS = C_OST + N_OBS_STATE
+C_SS = C_DS + N_DET_STATE
+C_CS = C_SS + N_SUP_STATE
+C_PS = C_CS + N_MSSC_STATE
+C_SST = C_PS + N_PID_STATE
+C_FS = C_SST + N_SPIN_STATE
+C_BIAS = C_FS + N_FAULT_STATE
+C_GUST = C_BIAS + 3
+C_WIND = C_GUST + 3
+C_CMD = C_WIND + 3
+C_EFF = C_CMD + N_ROTORS
+C_U = C_EFF + N_ROTORS
+N_CORE = C_U + 4
+# Where the rotor speed commands of a tick come from (core_advance's source).
+SOURCE_BUILTIN, SOURCE_ROTORS, SOURCE_RATES = 0, 1, 2
+
+
 @jit
-def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cfg, sup, run,
-             path, rng, log, mt):
-    """One run; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows logged.
-
-    rng: the run's numpy Generator (sensor noise, gusts).
-    """
-    dt, duration = run[R_DT], run[R_DURATION]
-    n_steps = int(round(duration / dt))
-    log_every = int(run[R_LOG_EVERY])
-
-    x = np.zeros(NX)
+def core_init(plant, model, fault, sens, obs, run, wind_cfg, rng, st, mt):
+    """Start a run: the vehicle at rest at the path's start, sensors, wind, observer."""
+    st[:] = 0.0
+    x = st[C_X:C_X + NX]
+    y = st[C_Y:C_Y + NE]
     x[X_POS], x[X_POS + 1] = run[R_X0], run[R_Y0]
     x[X_QUAT] = 1.0
     for i in range(N_ROTORS):
         x[X_ROTOR + i] = plant[V_HOVER + i]
-    y = np.zeros(NE)
+    st[C_FS:C_FS + N_FAULT_STATE] = np.nan
+    st[C_EFF:C_EFF + N_ROTORS] = 1.0
+    metrics_init(mt)
+    sensor_init(sens, rng, st[C_BIAS:C_BIAS + 3])
+    wind_init(wind_cfg, st[C_GUST:C_GUST + 3], rng)
+    # No mean wind and no gusts: the air stays still and its update is skipped.
+    windy = (wind_cfg[W_MEAN_X] != 0.0 or wind_cfg[W_MEAN_Y] != 0.0 or wind_cfg[W_MEAN_Z] != 0.0
+             or wind_cfg[W_SIG_U] > 0.0 or wind_cfg[W_SIG_V] > 0.0 or wind_cfg[W_SIG_W] > 0.0)
+    st[LS_WINDY] = 1.0 if windy else 0.0
+    R = np.zeros((3, 3))
+    measure(x, sens, R, y, rng, st[C_BIAS:C_BIAS + 3])
+    cmd = st[C_CMD:C_CMD + N_ROTORS]
+    for i in range(N_ROTORS):
+        cmd[i] = x[X_ROTOR + i]
+    observer_init(y, cmd, model, run[R_DT], st[C_OST:C_OST + N_OBS_STATE])
+    st[LS_MODE] = MODE_NOMINAL
+    st[LS_T_END] = int(round(run[R_DURATION] / run[R_DT])) * run[R_DT]
+
+
+@jit_inline
+def rate_loop(y, action, model, gain, A, mode, u, out):
+    """Collective thrust action[0] [N] and body rates action[1:4] [rad/s] to rotor speeds:
+    torque = I gain (w_d - w) + w x I w (Eq. 8's rate rows inverted), allocated as the MSSC's
+    torques are (the mode's table)."""
+    w = (y[E_P], y[E_Q], y[E_R])
+    e = (gain * (action[1] - w[0]), gain * (action[2] - w[1]), gain * (action[3] - w[2]))
+    iw0, iw1, iw2, ie0, ie1, ie2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    for c in range(3):
+        iw0 += model[V_I + c] * w[c]
+        iw1 += model[V_I + 3 + c] * w[c]
+        iw2 += model[V_I + 6 + c] * w[c]
+        ie0 += model[V_I + c] * e[c]
+        ie1 += model[V_I + 3 + c] * e[c]
+        ie2 += model[V_I + 6 + c] * e[c]
+    u[0] = action[0]
+    u[1] = ie0 + w[1] * iw2 - w[2] * iw1
+    u[2] = ie1 + w[2] * iw0 - w[0] * iw2
+    u[3] = ie2 + w[0] * iw1 - w[1] * iw0
+    allocate(A, TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode, u, model, out)
+
+
+@jit_inline
+def control_tick(source, action, y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c, scheme,
+                 cs, ps, sst, A, dt, R, W, wk, u, omega_raw):
+    """The rotor speed commands omega_raw [rad/s] and inputs u of one tick: from the action
+    (source SOURCE_ROTORS, SOURCE_RATES) or the scenario's controller for the mode."""
+    if source == SOURCE_ROTORS:
+        for i in range(N_ROTORS):
+            omega_raw[i] = action[i]
+        u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1], omega_raw[2],
+                                              omega_raw[3], model)
+    elif source == SOURCE_RATES:
+        rate_loop(y, action, model, mssc_c[C_K2], A, mode, u, omega_raw)
+    elif scheme == SCHEME_SPIN and is_lost_mode(mode):
+        spin_control(y, ref, mode, rotor_est, model, spin_c, sst, dt, R, W, omega_raw)
+        u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1], omega_raw[2],
+                                              omega_raw[3], model)
+    elif scheme == SCHEME_PID:
+        pid_control(y, ref, mode, model, pid_c, ps, dt, R, W, omega_raw, u)
+        if mode == MODE_NOMINAL:
+            allocate(A, TABLE_NOMINAL, u, model, omega_raw)
+        else:
+            u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1],
+                                                  omega_raw[2], omega_raw[3], model)
+    else:
+        mssc_control(y, ref, rotor_est, model, mssc_c, cs, dt, R, W, wk, u)
+        allocate(A, TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode, u, model, omega_raw)
+
+
+@jit
+def policy_control(y, ref, mode, rotor_est, loss_avg, model, mssc_c, pid_c, spin_c, scheme, cs,
+                   ps, sst, dt, omega_raw):
+    """The built-in controllers as a policy (quadftc.envs.policies): control_tick with the
+    loop's allocation for the mode (re-weighted by loss_avg in a partial mode)."""
+    A = allocation_tables(model)
+    if mode > MODE_PARTIAL:
+        reweight(A, mode - MODE_PARTIAL, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
+    R = np.zeros((3, 3))
+    W = np.zeros((3, 3))
+    u = np.zeros(4)
+    control_tick(SOURCE_BUILTIN, np.zeros(4), y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c,
+                 scheme, cs, ps, sst, A, dt, R, W, np.zeros(N_WORK), u, omega_raw)
+
+
+@jit
+def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cfg, sup,
+                 run, path, rng, st, n_ticks, source, action, log, mt):
+    """Fly up to n_ticks ticks of the run in st (or to its end); returns the ticks flown.
+
+    source: SOURCE_BUILTIN (the scenario's controllers and supervisor), SOURCE_ROTORS
+    (action = four rotor speed commands [rad/s]) or SOURCE_RATES (action = collective
+    thrust [N] and body rates [rad/s] through rate_loop). Everything after the command -
+    motors, faults, plant, sensors, observer, detector, supervisor, metrics - is the same.
+    """
+    dt, duration = run[R_DT], run[R_DURATION]
+    n_steps = int(round(duration / dt))
+    log_every = int(run[R_LOG_EVERY])
+    x = st[C_X:C_X + NX]
+    y = st[C_Y:C_Y + NE]
+    ost = st[C_OST:C_OST + N_OBS_STATE]
+    ds = st[C_DS:C_DS + N_DET_STATE]
+    ss = st[C_SS:C_SS + N_SUP_STATE]
+    cs = st[C_CS:C_CS + N_MSSC_STATE]
+    ps = st[C_PS:C_PS + N_PID_STATE]
+    sst = st[C_SST:C_SST + N_SPIN_STATE]
+    fs = st[C_FS:C_FS + N_FAULT_STATE]
+    bias = st[C_BIAS:C_BIAS + 3]
+    gust = st[C_GUST:C_GUST + 3]
+    wind = st[C_WIND:C_WIND + 3]
+    omega_cmd = st[C_CMD:C_CMD + N_ROTORS]
+    eff = st[C_EFF:C_EFF + N_ROTORS]
+    u = st[C_U:C_U + 4]
     ref = np.zeros(N_REF)
-    ost = np.zeros(N_OBS_STATE)
-    ds = np.zeros(N_DET_STATE)
-    ss = np.zeros(N_SUP_STATE)
-    cs = np.zeros(N_MSSC_STATE)
-    ps = np.zeros(N_PID_STATE)
-    sst = np.zeros(N_SPIN_STATE)
-    fs = np.full(N_FAULT_STATE, np.nan)
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
     k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
     wk = np.zeros(N_WORK)
-    u = np.zeros(4)
     rotor_est = np.zeros(N_ROTORS)
     innov = np.zeros(3)
     model_acc = np.zeros(3)
     omega_raw = np.zeros(N_ROTORS)
-    omega_cmd = np.zeros(N_ROTORS)
     omega_motor = np.zeros(N_ROTORS)
-    eff = np.ones(N_ROTORS)
     A = allocation_tables(model)
-    metrics_init(mt)
-
     fault_t = run[R_FAULT_T]
     has_fault = fault_t >= 0.0
     scheme = int(sup[U_SCHEME])
-    bias = np.zeros(3)
-    gust = np.zeros(3)
-    wind = np.zeros(3)
-    sensor_init(sens, rng, bias)
-    wind_init(wind_cfg, gust, rng)
-    # No mean wind and no gusts: the air stays still and its update is skipped.
-    windy = (wind_cfg[W_MEAN_X] != 0.0 or wind_cfg[W_MEAN_Y] != 0.0 or wind_cfg[W_MEAN_Z] != 0.0
-             or wind_cfg[W_SIG_U] > 0.0 or wind_cfg[W_SIG_V] > 0.0 or wind_cfg[W_SIG_W] > 0.0)
-    measure(x, sens, R, y, rng, bias)
-    for i in range(N_ROTORS):
-        omega_cmd[i] = x[X_ROTOR + i]
-    observer_init(y, omega_cmd, model, dt, ost)
-    mode = MODE_NOMINAL
-    loss_avg = 0.0
-    airborne = False
-    r1 = 0.0
-    r2 = 0.0
-    n_logged = 0
-    t_end = n_steps * dt
+    windy = st[LS_WINDY] > 0.5
+    mode = int(st[LS_MODE])
+    loss_avg = st[LS_LOSS_AVG]
+    airborne = st[LS_AIRBORNE] > 0.5
+    r1, r2 = st[LS_R1], st[LS_R2]
+    n_logged = int(st[LS_LOGGED])
     omax, omin = plant[V_OMAX], plant[V_OMIN]
+    if mode > MODE_PARTIAL:
+        reweight(A, mode - MODE_PARTIAL, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
+    flown = 0
 
-    for n in range(n_steps):
+    while flown < n_ticks and st[LS_DONE] < 0.5:
+        n = int(st[LS_N])
+        if n >= n_steps:
+            st[LS_DONE] = 1.0
+            break
         t = n * dt
         reference(path, t, ref)
         ex, ey, ez = x[X_POS] - ref[REF_POS], x[X_POS + 1] - ref[REF_POS + 1], x[X_POS + 2] - ref[
@@ -410,27 +524,16 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
         # Controller for this tick, allocator, motors' range clip.
         for i in range(N_ROTORS):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        if scheme == SCHEME_SPIN and is_lost_mode(mode):
-            spin_control(y, ref, mode, rotor_est, model, spin_c, sst, dt, R, W, omega_raw)
-            u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1], omega_raw[2],
-                                                  omega_raw[3], model)
-        elif scheme == SCHEME_PID:
-            pid_control(y, ref, mode, model, pid_c, ps, dt, R, W, omega_raw, u)
-            if mode == MODE_NOMINAL:
-                allocate(A, TABLE_NOMINAL, u, model, omega_raw)
-            else:
-                u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1],
-                                                      omega_raw[2], omega_raw[3], model)
-        else:
-            mssc_control(y, ref, rotor_est, model, mssc_c, cs, dt, R, W, wk, u)
-            allocate(A, TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode, u, model, omega_raw)
+        control_tick(source, action, y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c,
+                     scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw)
         bad = False
         for i in range(4):
             bad = bad or not (np.isfinite(u[i]) and np.isfinite(omega_raw[i]))
         if bad:  # a controller that returns NaN ends the run; it is never clipped away
             mt[M_CRASH] = CRASH_NAN
             mt[M_CRASH_T] = t
-            t_end = t
+            st[LS_T_END] = t
+            st[LS_DONE] = 1.0
             break
         for i in range(N_ROTORS):
             omega_cmd[i] = min(omax, max(omin, omega_raw[i]))
@@ -446,7 +549,7 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
         cos_tilt = body_z(x[q], x[q + 1], x[q + 2], x[q + 3])[2]  # R33
         metrics_update(mt, t, dt, err, ref[REF_POS + 2] - x[X_POS + 2], x[X_RATE + 2], cos_tilt,
                        fault_t, has_fault, at_limit, duration)
-        if log_every > 0 and n % log_every == 0:
+        if log_every > 0 and n % log_every == 0 and n_logged < log.shape[0]:
             log_row(log[n_logged], t, x, ref, r1, r2, mode, u, eff, ds, omega_cmd)
             n_logged += 1
 
@@ -454,13 +557,17 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
             wind_step(wind_cfg, gust, dt, rng, wind)
         rk4_step(x, omega_motor, eff, wind, plant, dt, k1, k2, k3, k4, xt)
         airborne = ground_support(x, airborne)
+        st[LS_N] = n + 1
+        flown += 1
         code = _crash_code(x)
         if code > 0:
             mt[M_CRASH] = code
             mt[M_CRASH_T] = t + dt
-            t_end = t + dt
+            st[LS_T_END] = t + dt
+            st[LS_DONE] = 1.0
             break
 
+        # Sensors, observer, detector, supervisor: the mode for the next tick.
         measure(x, sens, R, y, rng, bias)
         observer_step(ost, y, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
@@ -483,10 +590,32 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
             loss_avg += dt / PARTIAL_AVG_S * (ds[DS_EST + k - 1] - loss_avg)
             reweight(A, k, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
         mode = new_mode
+        if int(st[LS_N]) >= n_steps:
+            st[LS_DONE] = 1.0
 
-    if log_every > 0 and mt[M_CRASH] == 0 and n_logged < log.shape[0]:
+    st[LS_MODE] = mode
+    st[LS_LOSS_AVG] = loss_avg
+    st[LS_AIRBORNE] = 1.0 if airborne else 0.0
+    st[LS_R1], st[LS_R2] = r1, r2
+    st[LS_LOGGED] = n_logged
+    return flown
+
+
+@jit
+def core_finish(path, run, st, log, mt):
+    """Close a run: the state at its end in the log, the detection and mode metrics;
+    returns rows logged."""
+    x = st[C_X:C_X + NX]
+    ds = st[C_DS:C_DS + N_DET_STATE]
+    ss = st[C_SS:C_SS + N_SUP_STATE]
+    mode = int(st[LS_MODE])
+    n_logged = int(st[LS_LOGGED])
+    t_end = st[LS_T_END] if st[LS_DONE] > 0.5 else st[LS_N] * run[R_DT]
+    ref = np.zeros(N_REF)
+    if int(run[R_LOG_EVERY]) > 0 and mt[M_CRASH] == 0 and n_logged < log.shape[0]:
         reference(path, t_end, ref)  # the state at the end of the flight
-        log_row(log[n_logged], t_end, x, ref, r1, r2, mode, u, eff, ds, omega_cmd)
+        log_row(log[n_logged], t_end, x, ref, st[LS_R1], st[LS_R2], mode, st[C_U:C_U + 4],
+                st[C_EFF:C_EFF + N_ROTORS], ds, st[C_CMD:C_CMD + N_ROTORS])
         n_logged += 1
     mt[M_T_END] = t_end
     mt[M_DET] = ds[DS_DETECTED]
@@ -498,11 +627,24 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
     # partial mode, else the estimator's value (frozen once the rotor is commanded off).
     k = int(ds[DS_MOTOR])
     if k > 0:
-        est = loss_avg if mode > MODE_PARTIAL else ds[DS_EST + k - 1]
+        est = st[LS_LOSS_AVG] if mode > MODE_PARTIAL else ds[DS_EST + k - 1]
         mt[M_SEVERITY] = min(1.0, max(0.0, est))
     else:
         mt[M_SEVERITY] = -1.0
     return n_logged
+
+
+@jit
+def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cfg, sup, run,
+             path, rng, log, mt):
+    """One run to its end; fills log (rows of LOG_COLUMNS) and mt (metrics); returns rows
+    logged. rng: the run's numpy Generator (sensor noise, gusts)."""
+    st = np.zeros(N_CORE)
+    core_init(plant, model, fault, sens, obs, run, wind_cfg, rng, st, mt)
+    n_steps = int(round(run[R_DURATION] / run[R_DT]))
+    core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cfg, sup,
+                 run, path, rng, st, n_steps, SOURCE_BUILTIN, np.zeros(4), log, mt)
+    return core_finish(path, run, st, log, mt)
 
 
 @jit_parallel
