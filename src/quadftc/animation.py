@@ -5,11 +5,13 @@ Pillow (a matplotlib dependency), MP4 where an ffmpeg writer is installed."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .plant.vehicle import N_ROTORS, Vehicle
 
-SIZE_IN, DPI = 4.8, 100  # 480 x 480 pixels
+SIZE_IN, DPI = 4.0, 100  # 400 x 400 pixels
 VIEW_M = 1.5  # half-width of the box around the vehicle [m]
 ARM_SCALE = 4.0  # arms drawn this many times their length (visible at the path's scale)
 
@@ -40,6 +42,11 @@ class Renderer:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
+        from matplotlib.ticker import MaxNLocator
+
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(3))
+        ax.grid(False)
         ax.legend(loc="lower left", fontsize=7)
 
     def draw(self, pos: np.ndarray, R: np.ndarray, omega: np.ndarray, eff: np.ndarray, t: float,
@@ -85,8 +92,6 @@ def animate_run(run_dir, out_file, fps: float = FPS, progress=None) -> int:
     import json
     from pathlib import Path
 
-    import matplotlib.animation as manim
-
     from ._schema import InputError, validate
     from .metrics import _mode_name
     from .plant.vehicle import Vehicle
@@ -120,26 +125,74 @@ def animate_run(run_dir, out_file, fps: float = FPS, progress=None) -> int:
     omega = np.column_stack([data[f"omega{k}_rad_s"] for k in range(1, N_ROTORS + 1)])
     eff = np.column_stack([data[f"eff{k}"] for k in range(1, N_ROTORS + 1)])
     r = Renderer(v, ref)
-    writer = manim.PillowWriter(fps=fps) if suffix == ".gif" else manim.FFMpegWriter(fps=fps)
-    with writer.saving(r.fig, str(out_file), dpi=DPI):
+    out_file.parent.mkdir(parents=True, exist_ok=True)  # every input checked by now
+    sink = _GifSink(out_file, fps) if suffix == ".gif" else _Mp4Sink(out_file, fps)
+    try:
         for n, i in enumerate(idx):
             R = rotation_from_euler(data["phi_rad"][i], data["theta_rad"][i], data["psi_rad"][i])
             mode = _mode_name(int(data["mode"][i])) or "nominal"
-            r.draw(pos[i], R, omega[i], eff[i], float(t[i]), mode, pos[: i + 1])
-            writer.grab_frame()
+            sink.add(r.draw(pos[i], R, omega[i], eff[i], float(t[i]), mode, pos[: i + 1]))
             if progress is not None and n % 25 == 0:
                 progress(min(25, len(idx) - n))
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
     return len(idx)
 
 
-def _ffmpeg() -> bool:
-    import matplotlib
-    import matplotlib.animation as manim
+class _GifSink:
+    """Frames quantised to 128 colours, written as one GIF at the end (Pillow)."""
 
+    def __init__(self, file, fps: float) -> None:
+        self.file, self.fps = file, fps
+        self.frames: list = []
+
+    def add(self, rgb: np.ndarray) -> None:
+        from PIL import Image
+
+        self.frames.append(Image.fromarray(rgb).quantize(colors=128,
+                                                          method=Image.Quantize.FASTOCTREE))
+
+    def close(self) -> None:
+        first, *rest = self.frames
+        first.save(self.file, save_all=True, append_images=rest, loop=0,
+                   duration=int(round(1000.0 / self.fps)))
+
+    def abort(self) -> None:
+        self.frames = []
+
+
+class _Mp4Sink:
+    """Frames piped to ffmpeg (imageio-ffmpeg, the `anim` extra), H.264."""
+
+    def __init__(self, file, fps: float) -> None:
+        import imageio_ffmpeg
+
+        self.file, self.fps = file, fps
+        self.gen: Any = None
+        self._ff = imageio_ffmpeg
+
+    def add(self, rgb: np.ndarray) -> None:
+        if self.gen is None:
+            h, w = rgb.shape[:2]
+            self.gen = self._ff.write_frames(str(self.file), (w, h), fps=self.fps,
+                                             macro_block_size=1, quality=7)
+            self.gen.send(None)
+        self.gen.send(np.ascontiguousarray(rgb))
+
+    def close(self) -> None:
+        if self.gen is not None:
+            self.gen.close()
+
+    def abort(self) -> None:
+        self.close()
+
+
+def _ffmpeg() -> bool:
     try:
         import imageio_ffmpeg
 
-        matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-    except ImportError:
-        pass
-    return bool(manim.writers.is_available("ffmpeg"))
+        return bool(imageio_ffmpeg.get_ffmpeg_exe())
+    except (ImportError, RuntimeError):
+        return False

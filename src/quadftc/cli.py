@@ -145,6 +145,8 @@ def _parser() -> _Parser:
                         "(.toml or .csv); default: paper (docs/paths.md)")
     r.add_argument("--seed", type=_integer("seed", 0, MAX_SEED), default=0)
     r.add_argument("--no-figures", action="store_true", help="write metrics and series only")
+    r.add_argument("--animate", action="store_true",
+                   help="also write animation.gif (3-D view at 25 frames per second)")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
 
     pa = sub.add_parser("paper", help="reproduce the paper's simulation study with a REPORT.md")
@@ -172,6 +174,12 @@ def _parser() -> _Parser:
                    help="fault times [s] along the path (default: 12,22,32,42)")
     e.add_argument("--out", default="out/envelope", help="output folder (default: "
                    "out/envelope)")
+
+    an = sub.add_parser("animate", help="render a run folder (quadftc run) as a 3-D animation")
+    an.add_argument("run_dir", metavar="RUN_DIR", help="folder written by quadftc run")
+    an.add_argument("--out", required=True, metavar="FILE", help=".gif, or .mp4 with ffmpeg")
+    an.add_argument("--fps", type=_number("frames per second", 0.0, lo_open=True, hi=120.0),
+                    default=25.0)
 
     rp = sub.add_parser("replay", help="replay a PX4 flight log (or a folder of logs) through "
                         "the detectors")
@@ -363,6 +371,10 @@ def _cmd_run(a: argparse.Namespace) -> int:
             label = (f"{a.controller}, {scn.observer.kind} observer, vehicle {scn.plant.name}, "
                      f"path {scn.path.label}, fault: {faults or 'none'}")
             run_figures(res, stage, label)
+        if a.animate:
+            from .animation import animate_run
+
+            animate_run(stage, stage / "animation.gif")
 
     _write_staged(out, write)
     m = res.metrics
@@ -496,6 +508,29 @@ def _cmd_replay(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_animate(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .animation import animate_run
+
+    out = Path(a.out)
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise InputError(f"--out {a.out!r}: the file must end in .gif or .mp4")
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out {a.out!r} is a folder")
+    parent = _check_out(str(out.parent)) if str(out.parent) not in ("", ".") else Path(".")
+    stage = parent / f".{out.name}.partial{out.suffix}"
+    try:
+        with tqdm(unit="frame", file=sys.stderr, dynamic_ncols=True, disable=None) as bar:
+            n = animate_run(Path(a.run_dir), stage, a.fps, progress=bar.update)
+        os.replace(stage, out)
+    finally:
+        if stage.exists():
+            stage.unlink()
+    _say(f"quadftc animate: {n} frames -> {out}")
+    return 0
+
+
 def _cmd_campaign(a: argparse.Namespace) -> int:
     try:
         import pandas  # noqa: F401
@@ -525,7 +560,8 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 COMMANDS = {"run": _cmd_run, "paper": _cmd_paper, "campaign": _cmd_campaign,
-            "envelope": _cmd_envelope, "replay": _cmd_replay, "vehicle": _cmd_vehicle}
+            "envelope": _cmd_envelope, "replay": _cmd_replay, "animate": _cmd_animate,
+            "vehicle": _cmd_vehicle}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -545,8 +581,8 @@ def main(argv: list[str] | None = None) -> int:
                 _say(__version__)
                 return 0
             if a.command not in COMMANDS:
-                raise InputError("a command is needed: run, paper, campaign, envelope, replay "
-                                 "or vehicle (see quadftc --help)")
+                raise InputError("a command is needed: run, paper, campaign, envelope, replay, "
+                                 "animate or vehicle (see quadftc --help)")
             return COMMANDS[a.command](a)
     except InputError as e:
         print(f"quadftc: error: {e}", file=sys.stderr)

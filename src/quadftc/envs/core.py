@@ -16,7 +16,7 @@ its duration.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numba import prange
@@ -167,7 +167,7 @@ class Flight:
     mt: np.ndarray
     finished: bool = False
     fault_info: dict | None = None
-    _advance: object = None
+    _advance: Any = None
 
     @classmethod
     def start(cls, scn: Scenario) -> Flight:
