@@ -131,8 +131,9 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     L = [f"# Survival envelope: `{env.vehicle.name}` on path `{env.path.label}`\n",
          "Complete loss of one motor; the spinning controller takes over `switch delay` after "
          "the rate detector isolates it (detection "
-         + (f"{1e3 * min(det):.1f}-{1e3 * max(det):.1f} ms after the fault" if det else
-            "never")
+         + ((f"{1e3 * min(det):.1f}-{1e3 * max(det):.1f} ms after the fault"
+             if max(det) > min(det) else f"{1e3 * min(det):.1f} ms after the fault")
+            if det else "never")
          + f"). Noise 0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs "
          f"{FLY_ON_S:g} s past the fault; lost = ground contact, divergence or NaN "
          f"(a flip alone is not). {len(rows)} flights.\n",
