@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-boundscheck lint bench clean clean-cache
+.PHONY: run test test-boundscheck lint bench mutation clean clean-cache
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,10 +30,18 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 
+# Mutation testing (not in CI; minutes on two cores): mutmut 3 over the plain-Python modules
+# of [tool.mutmut] in pyproject.toml; numba modules cannot take its trampolines.
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet "mutmut>=3.3"
+	rm -rf mutants
+	$(BIN)/mutmut run --max-children 2
+	$(BIN)/mutmut results
+
 # numba caches compiled functions next to the sources; after editing a numeric
 # module, drop them (a cached caller does not notice a changed callee).
 clean-cache:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 
 clean: clean-cache
-	rm -rf $(VENV) out build src/*.egg-info
+	rm -rf $(VENV) out build mutants src/*.egg-info

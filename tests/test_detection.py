@@ -260,3 +260,15 @@ def test_partial_loss_limit_rule_and_escalation_to_a_lost_rotor():
     assert half["estimated_loss"] == pytest.approx(0.5, abs=0.05)
     most = simulate(scn.with_(faults=Fault(2, 22.0, 0.85))).metrics
     assert most["mode_after_switch"] == "motor 2 lost" and not most["crashed"]
+
+
+def test_rate_detector_is_armed_after_arm_s():
+    """A 40 % loss during the first second (take-off) is flagged as soon as the detector is
+    armed; arm_s = 0 flags it within milliseconds."""
+    v = preset("physical")
+    base = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), faults=Fault(1, 0.5, 0.4),
+                                duration=1.5, log_every=0)
+    m = simulate(base).metrics
+    assert 1.0 <= m["detection_time_s"] < 1.01 and m["isolated_motor"] == 1
+    m0 = simulate(base.with_(detector=replace(base.detector, arm_s=0.0))).metrics
+    assert 0.5 < m0["detection_time_s"] < 0.505 and m0["isolated_motor"] == 1

@@ -40,8 +40,8 @@ from .._schema import bounds, frozen
 from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
 (D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
- D_LOSS_THRESHOLD, D_MODEL_UNC) = range(10)
-N_DETECTOR = 10
+ D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM) = range(11)
+N_DETECTOR = 11
 DETECTOR_KINDS = {"paper": 0, "rate": 1}
 KIND_RATE = DETECTOR_KINDS["rate"]
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
@@ -67,7 +67,10 @@ class DetectorConfig:
     lost thrust of a rotor, in units of its hover thrust, that raises the alarm;
     model_uncertainty, the relative error of the model's angular acceleration allowed for
     on top of it (an adaptive threshold: hard manoeuvres raise it) (quadftc.control.gains.
-    rate_detector sets both from the vehicle and the gyro noise).
+    rate_detector sets both from the vehicle and the gyro noise); arm_s [s], the flight time
+    before it is armed (on the ground at take-off the ground's reaction is not in the model:
+    a rotor a few per cent weaker than modelled raised an alarm at the first tick in 1 of
+    1,000 flights with parameter uncertainty).
     Both: persistence [samples]; est_tau [s] of the lost-thrust estimate.
     """
 
@@ -81,12 +84,13 @@ class DetectorConfig:
     rate_tau: Annotated[float, bounds(1e-4, 1.0)] = 0.003
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] = 0.15
     model_uncertainty: Annotated[float, bounds(0.0, 1.0)] = 0.15
+    arm_s: Annotated[float, bounds(0.0, 1e5)] = 1.0
 
     def pack(self) -> np.ndarray:
         return np.array(
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
              self.est_tau, self.confirm, DETECTOR_KINDS[self.kind], self.rate_tau,
-             self.loss_threshold, self.model_uncertainty]
+             self.loss_threshold, self.model_uncertainty, self.arm_s]
         )
 
 
@@ -208,7 +212,8 @@ def detector_step(ds, r1, r2, rotor, t, dc, vp):
     if dc[D_ENABLED] < 0.5:
         return
     if int(dc[D_KIND]) == KIND_RATE:
-        rate_detector_step(ds, rotor, t, dc, vp)
+        if t >= dc[D_ARM]:
+            rate_detector_step(ds, rotor, t, dc, vp)
         return
     sp, st = dc[D_SIGMA_PHI], dc[D_SIGMA_THETA]
     outside = not (-sp <= r1 <= sp and -st <= r2 <= st)
