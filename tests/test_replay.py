@@ -134,3 +134,60 @@ def test_a_truncated_shared_log_is_refused(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "cut.ulg"), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cut.ulg" in err[0] and not out.exists()
+
+
+def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
+    import csv as _csv
+    import json
+
+    res = simulate(_flight(Fault(4, 12.0, type="off")))
+    write_px4_csv(res, X450, tmp_path / "logs", "f")
+    labels = tmp_path / "labels.csv"
+    labels.write_text("log,fault_time_s,motor\nf,12.0,4\n")
+    out = tmp_path / "out"
+    assert main(["replay", str(tmp_path / "logs"), "--labels", str(labels), "--out", str(out),
+                 "--no-figures"]) == 0
+    m = json.loads((out / "f" / "metrics.json").read_text())
+    assert set(m) == {"log", "detector", "loss_threshold", "grid_dt_s", "gyro_noise_rad_s",
+                      "detected", "detection_time_s", "isolated_motor",
+                      "estimated_effectiveness", "airborne_s", "fault_time_s", "fault_motor",
+                      "false_alarm", "detection_delay_s", "isolation_correct"}
+    assert m["detector"] == "rate" and m["loss_threshold"] == pytest.approx(0.1)
+    assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4
+    assert m["isolation_correct"] is True and len(m["estimated_effectiveness"]) == 4
+    # The simulated controller turns motor 4 off at the switch, which freezes its estimate
+    # part-way (measured 0.57; the others within 0.05 of 1).
+    assert m["estimated_effectiveness"][3] < min(m["estimated_effectiveness"][:3]) - 0.3
+    assert m["airborne_s"] == pytest.approx(12.0, abs=0.05)  # 13 s, above 0.1 m from 1.0 s
+    s = json.loads((out / "summary.json").read_text())
+    assert s["logs"] == 1 and s["detected"] == 1 and s["false_alarms"] == 0
+    assert s["isolation_rate"] == 1.0
+    assert s["detection_delay_s"]["p50"] == pytest.approx(m["detection_delay_s"])
+    assert s["false_alarms_per_flight_hour"] == 0.0
+    rows = list(_csv.DictReader(open(out / "table.csv")))
+    assert len(rows) == 1 and rows[0]["log"] == "f" and rows[0]["isolated_motor"] == "4"
+    assert rows[0]["effectiveness4"] == repr(m["estimated_effectiveness"][3])
+    series = np.genfromtxt(out / "f" / "timeseries.csv", delimiter=",", names=True)
+    from quadftc.replay.report import SERIES_COLUMNS
+
+    assert series.dtype.names == SERIES_COLUMNS and len(SERIES_COLUMNS) == 16
+    assert series["active"][series["t_s"] < 1.9].max() == 0.0  # armed 1 s after take-off
+    assert series["active"][(series["t_s"] > 2.1) & (series["t_s"] < 12.0)].min() == 1.0
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("log,fault_time_s,motor\nf,abc,1\n", "line 2: fault_time_s 'abc'"),
+    ("log,fault_time_s,motor\nf,1.0,5\n", "line 2: motor '5'"),
+    ("log,fault_time_s,motor\nf,1.0,1\nf,2.0,2\n", "line 3: log 'f' is labelled twice"),
+    ("log,time,motor\nf,1.0,1\n", "the header must be"),
+    ("log,fault_time_s,motor\n,1.0,1\n", "line 2: log is empty"),
+    ("log,fault_time_s,motor\nf,inf,1\n", "out of range")])
+def test_labels_errors_name_file_line_and_value(tmp_path, text, needle):
+    from quadftc._schema import InputError
+    from quadftc.replay.report import read_labels
+
+    f = tmp_path / "lab.csv"
+    f.write_text(text)
+    with pytest.raises(InputError) as e:
+        read_labels(f)
+    assert needle in str(e.value) and "lab.csv" in str(e.value)
