@@ -89,3 +89,20 @@ def test_empty_groups_give_nulls_not_nan(tmp_path):
     write_summary(df, tmp_path, "h")
     for v in json.loads((tmp_path / "summary.json").read_text())["pairs"]["p / v / paper"].values():
         assert not (isinstance(v, float) and not math.isfinite(v))
+
+
+def test_pair_statistics_keys_and_the_remaining_values():
+    """Every key of a pair's statistics, and the values the test above leaves out."""
+    s = pair_stats(table())
+    assert set(s) == {
+        "healthy_flights", "healthy_flight_hours", "false_alarms_healthy",
+        "false_alarms_per_flight_hour", "false_alarms_before_fault", "healthy_survival_rate",
+        "faulty_flights", "missed_detections", "missed_detection_rate",
+        "detection_delay_p50_s", "detection_delay_p95_s", "detection_delay_max_s",
+        "detection_rate", "isolation_accuracy", "isolation_confusion", "survival_rate",
+        "post_fault_rmse_p50_m", "post_fault_rmse_p95_m", "max_error_p95_m",
+        "steady_spin_p50_rad_s", "max_spin_rad_s"}
+    assert s["healthy_survival_rate"] == 1.0
+    assert s["post_fault_rmse_p95_m"] == pytest.approx(np.quantile([0.05, 0.07, 0.09, 0.11], 0.95))
+    assert s["max_error_p95_m"] == pytest.approx(0.4)
+    assert set(s["isolation_confusion"]) == {"1", "2", "3", "4"}
