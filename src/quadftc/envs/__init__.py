@@ -3,7 +3,10 @@ registers quadftc/HoverFault-v0 and quadftc/TrackFault-v0 (docs/envs.md)."""
 
 from __future__ import annotations
 
-import gymnasium as gym
+try:
+    import gymnasium as gym
+except ImportError as e:  # the core installs without it
+    raise ImportError("quadftc.envs needs the 'gym' extra: pip install 'quadftc[gym]'") from e
 
 from .core import EnvConfig, FaultDistribution
 from .env import FaultEnv, hover_kwargs, track_kwargs
