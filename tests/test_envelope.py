@@ -1,7 +1,6 @@
 """The survival envelope: its flights, its summary, its CLI."""
 
 import csv
-import json
 
 import pytest
 
@@ -52,7 +51,7 @@ def test_envelope_cli_writes_table_figure_and_summary(tmp_path):
     assert len(rows) == 8 and {r["motor"] for r in rows} == {"1", "2", "3", "4"}
     assert (out / "envelope.png").stat().st_size > 10_000
     assert "Largest switch delay survived" in (out / "ENVELOPE.md").read_text()
-    json.dumps(rows)
+    assert {r["survived"] for r in rows} <= {"True", "False"}
 
 
 @pytest.mark.parametrize("args,needle", [

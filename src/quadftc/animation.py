@@ -74,13 +74,12 @@ class Renderer:
 
 
 def rotation_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Body-to-earth rotation of ZYX Euler angles [rad]."""
-    cf, sf, ct, stt, cp, sp = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
-                               np.cos(psi), np.sin(psi))
-    return np.array([[cp * ct, cp * stt * sf - sp * cf, cp * stt * cf + sp * sf],
-                     [sp * ct, sp * stt * sf + cp * cf, sp * stt * cf - cp * sf],
-                     [-stt, ct * sf, ct * cf]])
+    """Body-to-earth rotation of ZYX Euler angles [rad] (Eq. 12, plant.model)."""
+    from .plant.model import euler_matrices
 
+    R, W = np.zeros((3, 3)), np.zeros((3, 3))
+    euler_matrices(phi, theta, psi, R, W)
+    return R
 
 FPS = 25.0
 MAX_FRAMES = 100_000

@@ -31,10 +31,10 @@ from ..metrics import M_CRASH, N_METRICS
 from ..paths import load_path, reference
 from ..paths.evaluate import N_REF, REF_POS
 from ..plant.disturbances import Turbulence, WindConfig
-from ..plant.faults import FAULT_TYPES, Fault, FaultType
+from ..plant.faults import Fault, FaultType
 from ..plant.model import E_P, E_PHI, E_PSI, E_Q, E_R, E_THETA, E_U, E_V, E_W, E_X, E_Y, E_Z, NE
 from ..plant.sensors import SensorConfig
-from ..plant.vehicle import N_ROTORS, Vehicle, load_vehicle
+from ..plant.vehicle import N_ROTORS, Vehicle
 from ..simulation import (
     C_DS,
     C_OST,
@@ -150,10 +150,6 @@ def draw_scenario(cfg: EnvConfig, v: Vehicle, rng: np.random.Generator) -> Scena
                               DetectorConfig()),
         mssc=mssc_for(v, robust=cfg.scheme == "spin"), path=load_path(cfg.path),
         duration=cfg.duration_s, log_every=0, seed=seed)
-
-
-def build_vehicle(cfg: EnvConfig) -> Vehicle:
-    return load_vehicle(cfg.vehicle)
 
 
 @dataclass
@@ -336,5 +332,3 @@ def advance_batch(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wi
                          pid_c[i], spin_c[i], wind_cfg[i], sup[i], run[i], path[i], rngs[i],
                          sts[i], ticks, source, actions[i], log[i], mts[i])
 
-
-FAULT_NAMES = FAULT_TYPES

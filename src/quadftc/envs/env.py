@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .._schema import replace, validate
+from ..plant.vehicle import load_vehicle
 from ..simulation import Scenario
 from .core import (
     OBS_BASE,
@@ -17,7 +18,6 @@ from .core import (
     EnvConfig,
     FaultDistribution,
     Flight,
-    build_vehicle,
     draw_scenario,
     info,
     observation,
@@ -47,7 +47,7 @@ class FaultEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.cfg = make_config(**kwargs)
-        self.vehicle = build_vehicle(self.cfg)
+        self.vehicle = load_vehicle(self.cfg.vehicle)
         self.observation_space, self.action_space = spaces_of(self.cfg)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")

@@ -124,21 +124,15 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
         y[:, slot] = s * np.interp(t, tg[order], r)
     q = np.stack([log.field("vehicle_attitude", f"q[{i}]") for i in range(4)], axis=1)
     q = _hold(log.times("vehicle_attitude", "timestamp_sample"), q, t)
-    R = np.zeros((3, 3))
-    for i in range(n):
-        w, x, yy, z = q[i, 0], q[i, 1], -q[i, 2], -q[i, 3]
-        y[i, E_PHI], y[i, E_THETA], y[i, E_PSI] = quat_to_euler(w, x, yy, z)
+    vel = np.zeros((n, 3))
     if "vehicle_local_position" in log.topics:
         lp = "vehicle_local_position"
         pos = np.stack([log.field(lp, "x"), -log.field(lp, "y"), -log.field(lp, "z"),
                         log.field(lp, "vx"), -log.field(lp, "vy"), -log.field(lp, "vz")], axis=1)
         pos = _hold(log.times(lp, "timestamp_sample"), pos, t)
         y[:, E_X], y[:, E_Y], y[:, E_Z] = pos[:, 0], pos[:, 1], pos[:, 2]
-        for i in range(n):
-            w, x, yy, z = q[i, 0], q[i, 1], -q[i, 2], -q[i, 3]
-            nq = np.sqrt(w * w + x * x + yy * yy + z * z) or 1.0
-            rotation_matrix(w / nq, x / nq, yy / nq, z / nq, R)
-            y[i, E_U], y[i, E_V], y[i, E_W] = to_body(R, pos[i, 3], pos[i, 4], pos[i, 5])
+        vel = np.ascontiguousarray(pos[:, 3:])
+    attitude_states(np.ascontiguousarray(q), vel, y)
     if not np.isfinite(y).all():
         raise InputError(f"log {log.name!r}: a gyro, attitude or position value is not finite")
     pwm = np.stack([log.field("actuator_outputs", f"output[{i}]") for i in range(N_ROTORS)],
@@ -157,6 +151,21 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     for k in start:
         active[k:k + int(SETTLE_S / dt)] = False
     return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt))
+
+
+@jit
+def attitude_states(q, vel, y):
+    """Euler angles and body velocities of y from PX4 quaternions q (FRD -> NED; turned by pi
+    about x: (w, x, -y, -z)) and earth velocities vel (z up), one sample per row."""
+    R = np.zeros((3, 3))
+    for i in range(q.shape[0]):
+        w, x, yy, z = q[i, 0], q[i, 1], -q[i, 2], -q[i, 3]
+        nq = np.sqrt(w * w + x * x + yy * yy + z * z)
+        if nq > 0.0:
+            w, x, yy, z = w / nq, x / nq, yy / nq, z / nq
+        y[i, E_PHI], y[i, E_THETA], y[i, E_PSI] = quat_to_euler(w, x, yy, z)
+        rotation_matrix(w, x, yy, z, R)
+        y[i, E_U], y[i, E_V], y[i, E_W] = to_body(R, vel[i, 0], vel[i, 1], vel[i, 2])
 
 
 def _gyro_noise(y: np.ndarray, air: np.ndarray, dt: float) -> float:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._schema import InputError
+from .._schema import InputError, finite_or_none
 from ..plant.vehicle import N_ROTORS
 from .core import Replay
 
@@ -65,19 +64,15 @@ def read_labels(file: Path) -> dict[str, Label]:
     return out
 
 
-def _num(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def metrics(rp: Replay, label: Label | None) -> dict:
     p = rp.prepared
     m: dict = {
         "detector": rp.detector.kind,
         "loss_threshold": rp.detector.loss_threshold if rp.detector.kind == "rate" else None,
-        "grid_dt_s": p.dt, "gyro_noise_rad_s": _num(p.gyro_noise_rad_s),
-        "detected": rp.detected, "detection_time_s": _num(rp.detection_time_s),
+        "grid_dt_s": p.dt, "gyro_noise_rad_s": finite_or_none(p.gyro_noise_rad_s),
+        "detected": rp.detected, "detection_time_s": finite_or_none(rp.detection_time_s),
         "isolated_motor": rp.isolated_motor,
-        "estimated_effectiveness": [_num(e) for e in rp.estimated_effectiveness],
+        "estimated_effectiveness": [finite_or_none(e) for e in rp.estimated_effectiveness],
         "airborne_s": float(p.airborne.sum() * p.dt),
     }
     if label is not None:
@@ -85,7 +80,7 @@ def metrics(rp: Replay, label: Label | None) -> dict:
         m["fault_time_s"] = label.fault_time_s
         m["fault_motor"] = label.motor
         m["false_alarm"] = bool(t_det is not None and t_det < label.fault_time_s)
-        m["detection_delay_s"] = (_num(t_det - label.fault_time_s)
+        m["detection_delay_s"] = (finite_or_none(t_det - label.fault_time_s)
                                   if t_det is not None and t_det >= label.fault_time_s else None)
         m["isolation_correct"] = (rp.isolated_motor == label.motor
                                   if t_det is not None and not m["false_alarm"] else None)
@@ -183,5 +178,3 @@ def write_table(rows: list[dict], file: Path) -> None:
                 flat[f"effectiveness{k}"] = e
             w.writerow({k: ("" if flat.get(k) is None else flat.get(k)) for k in keys})
 
-
-ProgressFn = Callable[[int], None]

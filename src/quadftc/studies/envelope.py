@@ -11,14 +11,13 @@ does not reach the ground, diverge or turn NaN before its end, FLY_ON_S after th
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._schema import InputError
+from .._schema import InputError, finite_or_none
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
@@ -76,10 +75,6 @@ def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
             for k in motors for t in times for d in latencies]
 
 
-def _num(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def run_envelope(v: Vehicle, path: RefPath, latencies: Sequence[float] = DEFAULT_LATENCIES_S,
                  times: Sequence[float] | None = None, motors: Sequence[int] = (1, 2, 3, 4),
                  progress: Callable[[int], None] | None = None, chunk: int = 64) -> Envelope:
@@ -98,11 +93,11 @@ def run_envelope(v: Vehicle, path: RefPath, latencies: Sequence[float] = DEFAULT
             switch = m["switch_time_s"]
             rows.append({
                 "motor": f.motor, "fault_time_s": f.at, "switch_delay_s": scn.switch_delay,
-                "latency_s": _num(switch - f.at) if switch is not None else None,
+                "latency_s": finite_or_none(switch - f.at) if switch is not None else None,
                 "survived": not m["crashed"], "crash_reason": m["crash_reason"],
-                "flip_time_s": m["flip_time_s"], "max_tilt_deg": _num(m["max_tilt_deg"]),
-                "altitude_loss_m": _num(m["altitude_loss_m"]),
-                "rmse_post_fault_m": _num(m["rmse_post_fault_m"]),
+                "flip_time_s": m["flip_time_s"], "max_tilt_deg": finite_or_none(m["max_tilt_deg"]),
+                "altitude_loss_m": finite_or_none(m["altitude_loss_m"]),
+                "rmse_post_fault_m": finite_or_none(m["rmse_post_fault_m"]),
                 "detection_delay_s": m["detection_delay_s"],
                 "isolated_motor": m["isolated_motor"]})
         if progress is not None:
