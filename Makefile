@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test test-boundscheck lint bench mutation clean clean-cache
+.PHONY: run test test-boundscheck lint bench mutation mutation-compiled clean clean-cache
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,7 +24,7 @@ test-boundscheck: $(STAMP)
 	NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(CURDIR)/build/numba-boundscheck $(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check src tests benchmarks examples tools
 	$(BIN)/mypy
 
 bench: $(STAMP)
@@ -35,8 +35,16 @@ bench: $(STAMP)
 mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet "mutmut>=3.3"
 	rm -rf mutants
-	$(BIN)/mutmut run --max-children 2
+	# workqueue: GNU OpenMP (the default layer here) kills a forked child, and mutmut forks
+	NUMBA_THREADING_LAYER=workqueue $(BIN)/mutmut run --max-children 2
 	$(BIN)/mutmut results
+
+# A random sample of one-token mutations in the jitted functions, each against the core's
+# tests with a fresh numba cache (minutes per mutant on two cores; SAMPLE=N, SEED=S).
+SAMPLE ?= 40
+SEED ?= 1
+mutation-compiled: $(STAMP)
+	$(BIN)/python tools/mutate_compiled.py --sample $(SAMPLE) --seed $(SEED)
 
 # numba caches compiled functions next to the sources; after editing a numeric
 # module, drop them (a cached caller does not notice a changed callee).

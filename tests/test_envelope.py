@@ -2,11 +2,13 @@
 
 import csv
 
+import numpy as np
 import pytest
 
 from quadftc import preset
 from quadftc.cli import main
 from quadftc.paths import PATH_NAMES
+from quadftc.studies.envelope import COLUMNS as E_COLUMNS
 from quadftc.studies.envelope import Envelope, envelope_scenarios, markdown, run_envelope
 
 PHYSICAL = preset("physical")
@@ -64,3 +66,107 @@ def test_envelope_bad_input_exits_2(tmp_path, capsys, args, needle):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert not out.exists()
+
+
+def hand_envelope() -> Envelope:
+    """Motors 1 and 3, fault times 12 and 22 s, switch delays 0, 50 and 100 ms; motor 1 is
+    lost at 50 ms after the 22 s fault only, motor 3 at 100 ms at both times."""
+    rows = []
+    for k in (1, 3):
+        for t in (22.0, 12.0):
+            for d in (0.0, 0.05, 0.1):
+                ok = not ((k == 1 and t == 22.0 and d == 0.05) or (k == 3 and d == 0.1))
+                rows.append({"motor": k, "fault_time_s": t, "switch_delay_s": d,
+                             "latency_s": d + 0.002, "survived": ok,
+                             "crash_reason": None if ok else "ground",
+                             "flip_time_s": None, "max_tilt_deg": 30.0 + d,
+                             "altitude_loss_m": 0.1 if ok else None,
+                             "rmse_post_fault_m": 0.05 if ok else None,
+                             "detection_delay_s": 0.002 if k == 1 else 0.003,
+                             "isolated_motor": k})
+    return Envelope(PHYSICAL, PATH_NAMES["paper"], rows)
+
+
+def test_envelope_markdown_is_exactly_the_hand_worked_summary():
+    text = markdown(hand_envelope(), figure="e.png")
+    assert text == (
+        "# Survival envelope: `physical` on path `paper`\n\n"
+        "Complete loss of one motor; the spinning controller takes over `switch delay` after "
+        "the rate detector isolates it (detection 2.0-3.0 ms after the fault). Noise 0.002 "
+        "rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs 10 s past the "
+        "fault; lost = ground contact, divergence or NaN (a flip alone is not). 12 flights.\n\n"
+        "| Motor | Largest switch delay survived at every fault time | Largest survived at "
+        "any | Survived (of flights) |\n|---|---|---|---|\n"
+        "| 1 | 0 ms | 100 ms | 5 of 6 |\n"
+        "| 3 | 50 ms | 50 ms | 4 of 6 |\n\n"
+        "Survivors per switch delay (all motors and fault times):\n\n"
+        "| Switch delay | 0 ms | 50 ms | 100 ms |\n|---|---|---|---|\n"
+        "| Survived | 4/4 | 3/4 | 2/4 |\n\n"
+        "Fault times [s]: 12, 22. The table of every flight is envelope.csv.\n\n"
+        "![envelope](e.png)\n")
+    env = hand_envelope()
+    one = Envelope(env.vehicle, env.path, [dict(r, detection_delay_s=0.002) for r in env.rows])
+    assert "(detection 2.0 ms after the fault)" in markdown(one, figure=None)
+    none = Envelope(env.vehicle, env.path, [dict(r, detection_delay_s=None) for r in env.rows])
+    text = markdown(none, figure=None)
+    assert "(detection never)" in text and "![envelope]" not in text
+
+
+def test_envelope_csv_and_grid_hold_every_flight(tmp_path):
+    from quadftc.studies.envelope import COLUMNS, envelope_figure, survival_grid, write_csv
+
+    env = hand_envelope()
+    write_csv(env, tmp_path / "e.csv")
+    lines = (tmp_path / "e.csv").read_text().splitlines()
+    assert lines[0] == ",".join(COLUMNS) and len(lines) == 13
+    assert lines[2] == "1,22.0,0.05,0.052000000000000005,False,ground,,30.05,,,0.002,1"
+    grid = survival_grid(env, 1)  # rows: 12 then 22 s; columns: 0, 50, 100 ms
+    assert grid.tolist() == [[1.0, 1.0, 1.0], [1.0, 0.0, 1.0]]
+    assert survival_grid(env, 3).tolist() == [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
+    assert np.isnan(survival_grid(env, 2)).all()
+    fig = envelope_figure(env)
+    assert [ax.get_title() for ax in fig.axes] == ["motor 1", "motor 3"]
+    img = fig.axes[0].get_images()[0]
+    assert np.array_equal(img.get_array(), survival_grid(env, 1))
+    assert img.get_extent() == [-25.0, 125.0, -0.5, 1.5]
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["12", "22"]
+    assert fig.axes[0].get_xlabel() == "switch delay [ms]"
+    assert fig.axes[0].get_ylabel() == "fault time [s]"
+    assert fig.get_suptitle() == "physical, path paper: survived (green) or lost (red)"
+
+
+def test_envelope_flights_carry_the_studys_settings_and_refuse_bad_grids(monkeypatch):
+    from quadftc._schema import InputError
+    from quadftc.control.gains import physical_robust_mssc
+    from quadftc.studies import envelope as E
+
+    path = PATH_NAMES["figure8"]
+    scns = envelope_scenarios(PHYSICAL, path, [0.05], [12.0], (2,), seed=7)
+    (s,) = scns
+    assert s.sensors == E.SENSORS and s.path == path and s.log_every == 0 and s.seed == 7
+    assert s.observer.kind == "luenberger" and s.observer.limits is False
+    assert s.mssc == physical_robust_mssc() and s.plant == PHYSICAL
+    assert s.faults[0].motor == 2 and s.faults[0].at == 12.0 and s.switch_delay == 0.05
+    assert envelope_scenarios(PHYSICAL, path, [0.0], [12.0], (1,))[0].seed == 1
+    monkeypatch.setattr(E, "MAX_FLIGHTS", 4)
+    assert len(envelope_scenarios(PHYSICAL, path, [0.0, 0.1], [12.0, 22.0], (1,))) == 4
+    for lat, times, motors, n in (([0.0], [12.0, 22.0], (1, 2, 3), 6), ([], [12.0], (1,), 0)):
+        with pytest.raises(InputError) as e:
+            envelope_scenarios(PHYSICAL, path, lat, times, motors)
+        assert str(e.value) == f"envelope: {n} flights (1 to 4)"
+    with pytest.raises(InputError) as e:
+        run_envelope(PHYSICAL, path, [0.0], [12.0], motors=(0, 5))
+    assert str(e.value) == "envelope: motors must be 1-4, got [0, 5]"
+
+
+def test_run_envelope_defaults_to_four_fault_times_and_reports_progress_per_chunk():
+    from quadftc.studies.envelope import DEFAULT_FAULT_TIMES_S
+
+    seen = []
+    env = run_envelope(PHYSICAL, PATH_NAMES["hover"], [0.0], None, motors=(1,),
+                       progress=seen.append, chunk=3)
+    assert [r["fault_time_s"] for r in env.rows] == list(DEFAULT_FAULT_TIMES_S)
+    assert DEFAULT_FAULT_TIMES_S == (12.0, 22.0, 32.0, 42.0) and seen == [3, 1]
+    assert all(r["survived"] and r["crash_reason"] is None for r in env.rows)
+    assert all(0.0 <= r["latency_s"] < 0.005 for r in env.rows)  # detection 1-3 ms
+    assert set(env.rows[0]) == set(E_COLUMNS)

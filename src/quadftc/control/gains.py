@@ -78,7 +78,7 @@ def partial_loss_limit(v: Vehicle) -> float:
     HEADROOM of its maximum speed, (1 - s) b (HEADROOM O_max)^2 >= b O_hover^2, so
     s <= 1 - (O_hover / (HEADROOM O_max))^2 (the worst rotor; 0.665 for `physical`)."""
     ratio = float(np.max(v.hover_speeds)) / (HEADROOM * v.speed_max_rad_s)
-    return float(min(1.0, max(0.0, 1.0 - ratio**2)))
+    return float(max(0.0, 1.0 - ratio**2))  # at most 1: ratio is real
 
 
 def motor_bandwidth(v: Vehicle) -> float:

@@ -97,52 +97,60 @@ def write_series(rp: Replay, file: Path) -> None:
                fmt="%.9g")
 
 
-def figures(rp: Replay, out: Path, title: str, label: Label | None) -> None:
-    import matplotlib
+def residual_figure(rp: Replay, title: str, label: Label | None):
+    """Top: each motor's estimated lost fraction (and the rate detector's threshold);
+    bottom: the body-rate residuals [rad/s^2]. Shaded: airborne; red: the alarm; green
+    dotted: the labelled fault."""
+    from .._figures import plt, styled
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    p = rp.prepared
     t = rp.series[:, 0]
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    ax = axes[0]
-    for k in range(N_ROTORS):
-        ax.plot(t, rp.series[:, 4 + k], lw=0.8, label=f"motor {k + 1}")
-    if rp.detector.kind == "rate":
-        ax.axhline(rp.detector.loss_threshold, color="k", ls="--", lw=0.8, label="threshold")
-    ax.set_ylabel("estimated lost fraction")
-    ax.set_ylim(-0.5, 1.5)
-    ax.legend(loc="upper left", fontsize=7, ncol=5)
-    ax = axes[1]
-    for k, name in enumerate("pqr"):
-        ax.plot(t, rp.series[:, 1 + k], lw=0.8, label=f"{name}' residual")
-    ax.set_ylabel("rate residual [rad/s^2]")
-    ax.set_xlabel("time since the log's start [s]")
-    ax.legend(loc="upper left", fontsize=7)
-    for ax in axes:
-        air = t[p.airborne]
-        if len(air):
-            ax.axvspan(air[0], air[-1], color="0.92", zorder=0)
-        if rp.detection_time_s is not None:
-            ax.axvline(rp.detection_time_s, color="r", lw=0.8)
-        if label is not None:
-            ax.axvline(label.fault_time_s, color="g", lw=0.8, ls=":")
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "residuals.png", dpi=110)
-    plt.close(fig)
+    air = t[rp.prepared.airborne]
+    with styled():
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for k in range(N_ROTORS):
+            top.plot(t, rp.series[:, 4 + k], label=f"motor {k + 1}")
+        if rp.detector.kind == "rate":
+            top.axhline(rp.detector.loss_threshold, color="k", ls="--", label="threshold")
+        top.set_ylabel("estimated lost fraction")
+        top.set_ylim(-0.5, 1.5)
+        top.legend(loc="upper left", ncol=5)
+        for k, name in enumerate("pqr"):
+            bottom.plot(t, rp.series[:, 1 + k], label=f"{name}' residual")
+        bottom.set_ylabel("rate residual [rad/s^2]")
+        bottom.set_xlabel("time since the log's start [s]")
+        bottom.legend(loc="upper left")
+        for ax in (top, bottom):
+            if len(air):
+                ax.axvspan(air[0], air[-1], color="0.92", zorder=0)
+            if rp.detection_time_s is not None:
+                ax.axvline(rp.detection_time_s, color="r")
+            if label is not None:
+                ax.axvline(label.fault_time_s, color="g", ls=":")
+        fig.suptitle(title)
+    return fig
 
-    fig, ax = plt.subplots(figsize=(8, 3))
-    for k in range(N_ROTORS):
-        ax.plot(t, np.clip(1.0 - rp.series[:, 4 + k], -0.5, 1.5), lw=0.8,
-                label=f"motor {k + 1}")
-    ax.set_ylabel("estimated effectiveness")
-    ax.set_xlabel("time since the log's start [s]")
-    ax.legend(fontsize=7, ncol=4)
-    fig.tight_layout()
-    fig.savefig(out / "effectiveness.png", dpi=110)
-    plt.close(fig)
+
+def effectiveness_figure(rp: Replay):
+    """Each motor's estimated effectiveness (1 - lost fraction, shown within -0.5..1.5)."""
+    from .._figures import plt, styled
+
+    t = rp.series[:, 0]
+    with styled():
+        fig, ax = plt.subplots(figsize=(8, 3))
+        for k in range(N_ROTORS):
+            ax.plot(t, np.clip(1.0 - rp.series[:, 4 + k], -0.5, 1.5), label=f"motor {k + 1}")
+        ax.set_ylabel("estimated effectiveness")
+        ax.set_xlabel("time since the log's start [s]")
+        ax.legend(ncol=4)
+    return fig
+
+
+def figures(rp: Replay, out: Path, title: str, label: Label | None) -> None:
+    """residuals.png and effectiveness.png in out."""
+    from .._figures import save
+
+    save(residual_figure(rp, title, label), out / "residuals.png")
+    save(effectiveness_figure(rp), out / "effectiveness.png")
 
 
 def summary(rows: list[dict], labelled: bool) -> dict:

@@ -44,18 +44,23 @@ class Envelope:
     rows: list[dict]
 
     def largest_survived(self, motor: int) -> tuple[float | None, float | None]:
-        """(L_all, L_any) [s]: the largest switch delay up to which every flight of `motor`
-        survived at every fault time, and the largest any flight survived (None: none)."""
-        rows = [r for r in self.rows if r["motor"] == motor]
-        delays = sorted({r["switch_delay_s"] for r in rows})
-        l_all = None
-        for d in delays:
-            if all(r["survived"] for r in rows if r["switch_delay_s"] == d):
-                l_all = d
-            else:
-                break
-        ok = [r["switch_delay_s"] for r in rows if r["survived"]]
-        return l_all, (max(ok) if ok else None)
+        """largest_survived(self.rows, motor)."""
+        return largest_survived(self.rows, motor)
+
+
+def largest_survived(rows: list[dict], motor: int) -> tuple[float | None, float | None]:
+    """(L_all, L_any) [s]: the largest switch delay up to which every flight of `motor`
+    survived at every fault time, and the largest any flight survived (None: none)."""
+    mine = [r for r in rows if r["motor"] == motor]
+    delays = sorted({r["switch_delay_s"] for r in mine})
+    l_all = None
+    for d in delays:
+        if all(r["survived"] for r in mine if r["switch_delay_s"] == d):
+            l_all = d
+        else:
+            break
+    ok = [r["switch_delay_s"] for r in mine if r["survived"]]
+    return l_all, (max(ok) if ok else None)
 
 
 def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
@@ -64,14 +69,13 @@ def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
     n = len(latencies) * len(times) * len(motors)
     if n == 0 or n > MAX_FLIGHTS:
         raise InputError(f"envelope: {n} flights (1 to {MAX_FLIGHTS})")
-    base = Scenario(
+    common = dict(
         plant=v, sensors=SENSORS, scheme="spin", path=path, log_every=0, seed=seed,
         observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
         detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, Scenario().dt,
                               DetectorConfig()),
-        mssc=mssc_for(v, robust=True), duration=max(times) + FLY_ON_S,
-        faults=(Fault(motors[0], times[0]),))
-    return [base.with_(faults=(Fault(k, t),), switch_delay=d, duration=t + FLY_ON_S)
+        mssc=mssc_for(v, robust=True))
+    return [Scenario(**common, faults=(Fault(k, t),), switch_delay=d, duration=t + FLY_ON_S)
             for k in motors for t in times for d in latencies]
 
 
@@ -155,30 +159,44 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     return "\n".join(L)
 
 
-def figure(env: Envelope, file: Path) -> None:
-    import matplotlib
+def survival_grid(env: Envelope, motor: int) -> np.ndarray:
+    """(fault times x switch delays), both ascending: 1 survived, 0 lost, NaN not flown."""
+    times = sorted({r["fault_time_s"] for r in env.rows})
+    delays = sorted({r["switch_delay_s"] for r in env.rows})
+    grid = np.full((len(times), len(delays)), np.nan)
+    for r in env.rows:
+        if r["motor"] == motor:
+            grid[times.index(r["fault_time_s"]), delays.index(r["switch_delay_s"])] = (
+                1.0 if r["survived"] else 0.0)
+    return grid
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def envelope_figure(env: Envelope):
+    """One heat map per motor: fault time against switch delay [ms], green survived."""
+    from .._figures import plt, styled
 
     motors = sorted({r["motor"] for r in env.rows})
     times = sorted({r["fault_time_s"] for r in env.rows})
     delays = sorted({r["switch_delay_s"] for r in env.rows})
-    fig, axes = plt.subplots(1, len(motors), figsize=(3.2 * len(motors), 3.2), sharey=True,
-                             squeeze=False)
-    for ax, k in zip(axes[0], motors, strict=True):
-        grid = np.full((len(times), len(delays)), np.nan)
-        for r in env.rows:
-            if r["motor"] == k:
-                i, j = times.index(r["fault_time_s"]), delays.index(r["switch_delay_s"])
-                grid[i, j] = (r["altitude_loss_m"] or 0.0) if r["survived"] else np.nan
-        ax.imshow(np.isfinite(grid), origin="lower", aspect="auto", cmap="RdYlGn", vmin=0,
-                  vmax=1, extent=(-12.5, 1e3 * delays[-1] + 12.5, -0.5, len(times) - 0.5))
-        ax.set_title(f"motor {k}")
-        ax.set_xlabel("switch delay [ms]")
-        ax.set_yticks(range(len(times)), [f"{t:g}" for t in times])
-    axes[0][0].set_ylabel("fault time [s]")
-    fig.suptitle(f"{env.vehicle.name}, path {env.path.label}: survived (green) or lost (red)")
-    fig.tight_layout()
-    fig.savefig(file, dpi=110)
-    plt.close(fig)
+    half = 500.0 * (delays[1] - delays[0]) if len(delays) > 1 else 12.5  # half a cell [ms]
+    with styled():
+        fig, axes = plt.subplots(1, len(motors), figsize=(3.2 * len(motors), 3.2),
+                                 sharey=True, squeeze=False)
+        for ax, k in zip(axes[0], motors, strict=True):
+            ax.imshow(survival_grid(env, k), origin="lower", aspect="auto", cmap="RdYlGn",
+                      vmin=0, vmax=1, extent=(1e3 * delays[0] - half, 1e3 * delays[-1] + half,
+                                              -0.5, len(times) - 0.5))
+            ax.set_title(f"motor {k}")
+            ax.set_xlabel("switch delay [ms]")
+            ax.set_yticks(range(len(times)), [f"{t:g}" for t in times])
+        axes[0][0].set_ylabel("fault time [s]")
+        fig.suptitle(f"{env.vehicle.name}, path {env.path.label}: survived (green) or lost "
+                     "(red)")
+    return fig
+
+
+def figure(env: Envelope, file: Path) -> None:
+    """envelope_figure as a PNG."""
+    from .._figures import save
+
+    save(envelope_figure(env), file)

@@ -7,11 +7,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .._figures import plt, save, styled
 
 
 def _clean(obj: Any) -> Any:
@@ -119,62 +117,80 @@ def summarise(df) -> dict[str, Any]:
     return out
 
 
-def _fig_hist(df, column: str, xlabel: str, path: Path, transform, rows) -> None:
-    """Histogram of one column per pair (shared bins), for the selected rows."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+def hist_data(df, column: str, transform, rows) -> tuple[list[float], dict[str, np.ndarray]]:
+    """Shared bin edges (80 bins) and each pair's values of one column, selected rows."""
     sel = df[rows]
     vals = {pair: transform(g[column].astype(float).to_numpy())
             for pair, g in sel.groupby("pair", sort=False)}
     allv = np.concatenate([v for v in vals.values() if v.size] or [np.zeros(1)])
-    bins = np.linspace(float(allv.min()), float(allv.max()) + 1e-9, 80).tolist()
-    for pair, v in vals.items():
-        if v.size:
-            ax.hist(v, bins=bins, alpha=0.55, label=pair)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("flights")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.95)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return np.linspace(float(allv.min()), float(allv.max()) + 1e-9, 81).tolist(), vals
 
 
 def _finite(v: np.ndarray) -> np.ndarray:
     return v[np.isfinite(v)]
 
 
-def _fig_delays(df, path: Path) -> None:
-    _fig_hist(df, "detection_delay_s", "detection delay [ms]", path,
-              lambda v: _finite(v) * 1e3,
-              ~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"])
+def delay_hist(df) -> tuple[list[float], dict[str, np.ndarray]]:
+    """Detection delays [ms] of the faulty flights detected after their fault, per pair."""
+    return hist_data(df, "detection_delay_s", lambda v: _finite(v) * 1e3,
+                     ~df["sweep"] & ~df["healthy"] & df["detected"] & ~df["false_alarm"])
 
 
-def _fig_rmse(df, path: Path) -> None:
-    _fig_hist(df, "rmse_post_fault_m", "log10 post-fault RMSE [m] (survived flights)", path,
-              lambda v: np.log10(_finite(v)[_finite(v) > 0]),
-              ~df["sweep"] & ~df["healthy"] & ~df["crashed"])
+def rmse_hist(df) -> tuple[list[float], dict[str, np.ndarray]]:
+    """log10 of the post-fault RMSE [m] of the faulty flights that survived, per pair."""
+    return hist_data(df, "rmse_post_fault_m", lambda v: np.log10(_finite(v)[_finite(v) > 0]),
+                     ~df["sweep"] & ~df["healthy"] & ~df["crashed"])
 
 
-def _fig_tradeoff(sweep: list[dict], path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for pe, cf in sorted({(s["persistence"], s["confirm_loss"]) for s in sweep}):
-        pts = sorted((s for s in sweep if s["persistence"] == pe and s["confirm_loss"] == cf),
-                     key=lambda s: s["threshold_rad"])
-        x = [(s["detection_delay_p95_s"] or math.nan) * 1e3 for s in pts]
-        y = [s["false_alarms_per_flight_hour"] or 0.0 for s in pts]
-        ax.plot(x, y, "o-", label=f"persistence {pe}, confirm {cf:g}")
-        for xi, yi, s in zip(x, y, pts, strict=True):
-            ax.annotate(f"{s['threshold_rad']:g}", (xi, yi), fontsize=7,
-                        textcoords="offset points", xytext=(3, 3))
-    ax.set_xlabel("p95 detection delay [ms]")
-    ax.set_ylabel("false alarms per flight hour (healthy)")
-    ax.set_title("Threshold sweep (labels: sigma [rad])", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.12, top=0.92)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def hist_figure(bins: list[float], vals: dict[str, np.ndarray], xlabel: str):
+    """One histogram per pair on shared bins; y: flights."""
+    with styled():
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for pair, v in vals.items():
+            if v.size:
+                ax.hist(v, bins=bins, alpha=0.55, label=pair)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("flights")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
+        ax.grid()
+    return fig
+
+
+DELAY_LABEL = "detection delay [ms]"
+RMSE_LABEL = "log10 post-fault RMSE [m] (survived flights)"
+
+
+def tradeoff_figure(sweep: list[dict]):
+    """p95 delay [ms] against false alarms per flight hour, one line per persistence and
+    confirmation setting, each point labelled by its threshold."""
+    with styled():
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        for pe, cf in sorted({(s["persistence"], s["confirm_loss"]) for s in sweep}):
+            pts = sorted((s for s in sweep
+                          if s["persistence"] == pe and s["confirm_loss"] == cf),
+                         key=lambda s: s["threshold_rad"])
+            x = [(s["detection_delay_p95_s"] or math.nan) * 1e3 for s in pts]
+            y = [s["false_alarms_per_flight_hour"] or 0.0 for s in pts]
+            ax.plot(x, y, "o-", label=f"persistence {pe}, confirm {cf:g}")
+            for xi, yi, s in zip(x, y, pts, strict=True):
+                ax.annotate(f"{s['threshold_rad']:g}", (xi, yi), textcoords="offset points",
+                            xytext=(3, 3))
+        ax.set_xlabel("p95 detection delay [ms]")
+        ax.set_ylabel("false alarms per flight hour (healthy)")
+        ax.set_title("Threshold sweep (labels: sigma [rad])")
+        ax.legend()
+        ax.grid()
+    return fig
+
+
+def summary_figures(df, s: dict) -> dict[str, Any]:
+    """The campaign's figures by file name: delays, RMSE, and the sweep's trade-off if any."""
+    figs = {"detection_delays.png": hist_figure(*delay_hist(df), DELAY_LABEL),
+            "post_fault_rmse.png": hist_figure(*rmse_hist(df), RMSE_LABEL)}
+    if s["sweep"]:
+        figs["threshold_tradeoff.png"] = tradeoff_figure(s["sweep"])
+    return figs
 
 
 def _f(v, nd: int = 3, scale: float = 1.0) -> str:
@@ -195,12 +211,9 @@ def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = Non
         s["timing"] = timing
     s = _clean(s)
     (out / "summary.json").write_text(json.dumps(s, indent=2, allow_nan=False) + "\n")
-    figs = ["detection_delays.png", "post_fault_rmse.png"]
-    _fig_delays(df, out / figs[0])
-    _fig_rmse(df, out / figs[1])
-    if s["sweep"]:
-        _fig_tradeoff(s["sweep"], out / "threshold_tradeoff.png")
-        figs.append("threshold_tradeoff.png")
+    figs = summary_figures(df, s)
+    for name, fig in figs.items():
+        save(fig, out / name)
     L = [f"# Campaign summary: {title}\n", f"{s['flights']} flights. Numbers below are from "
          "`flights.parquet` (one row per flight); `summary.json` has them all.\n"]
     if timing:
@@ -219,7 +232,7 @@ def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = Non
             f"{_f(p['false_alarms_per_flight_hour'], 2)} | {p['faulty_flights']} | "
             f"{p['missed_detections']} | {_f(p['detection_delay_p50_s'], 0, 1e3)} / "
             f"{_f(p['detection_delay_p95_s'], 0, 1e3)} / {_f(p['detection_delay_max_s'], 0, 1e3)} "
-            f"| {_pct(p['isolation_accuracy'], 2)} | {_pct(p['survival_rate'], 1)} | "
+            f"| {_pct(p['isolation_accuracy'], 2)} | {_pct(p['survival_rate'])} | "
             f"{_f(p['post_fault_rmse_p50_m'])} / {_f(p['post_fault_rmse_p95_m'])} | "
             f"{_f(p['steady_spin_p50_rad_s'], 1)} |")
     L.append("")
@@ -231,11 +244,11 @@ def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = Non
                  "| Isolation correct | Survival |")
         L.append("|---|---|---|---|---|---|---|")
         for name, kind, t in types:
-            L.append(f"| {name} | {kind} | {t['flights']} | {_pct(t['detection_rate'], 1)} | "
+            L.append(f"| {name} | {kind} | {t['flights']} | {_pct(t['detection_rate'])} | "
                      f"{_f(t['detection_delay_p50_s'], 0, 1e3)} / "
                      f"{_f(t['detection_delay_p95_s'], 0, 1e3)} | "
-                     f"{_pct(t['isolation_accuracy'], 1)} | "
-                     f"{_pct(t['survival_rate'], 1)} |")
+                     f"{_pct(t['isolation_accuracy'])} | "
+                     f"{_pct(t['survival_rate'])} |")
         L.append("")
     L.append("## Isolation confusion (rows: lost motor; columns: isolated)\n")
     for name, p in s["pairs"].items():
@@ -246,7 +259,7 @@ def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = Non
         L.append("| lost \\ isolated | " + " | ".join(cols) + " |")
         L.append("|---|" + "---|" * len(cols))
         for k, row in p["isolation_confusion"].items():
-            L.append(f"| {k} | " + " | ".join(str(row.get(c, 0)) for c in cols) + " |")
+            L.append(f"| {k} | " + " | ".join(str(row[c]) for c in cols) + " |")
         L.append("")
     if s["sweep"]:
         L.append("## Threshold sweep\n")
@@ -256,7 +269,7 @@ def write_summary(df, out: Path, title: str, timing: dict[str, Any] | None = Non
             L.append(f"| {w['setting']} | {w['false_alarm_flights']} | "
                      f"{_f(w['false_alarms_per_flight_hour'], 2)} | "
                      f"{_f(w['detection_delay_p95_s'], 0, 1e3)} | "
-                     f"{_f(w['missed_detection_rate'], 3)} |")
+                     f"{_f(w['missed_detection_rate'])} |")
         L.append("")
     L.append("## Figures\n")
     L.extend(f"![{f}]({f})" for f in figs)
