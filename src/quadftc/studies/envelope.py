@@ -14,6 +14,7 @@ import csv
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
     n = len(latencies) * len(times) * len(motors)
     if n == 0 or n > MAX_FLIGHTS:
         raise InputError(f"envelope: {n} flights (1 to {MAX_FLIGHTS})")
-    common = dict(
+    common: dict[str, Any] = dict(
         plant=v, sensors=SENSORS, scheme="spin", path=path, log_every=0, seed=seed,
         observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
         detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, Scenario().dt,
