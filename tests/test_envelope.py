@@ -68,21 +68,23 @@ def test_envelope_bad_input_exits_2(tmp_path, capsys, args, needle):
     assert not out.exists()
 
 
-def hand_envelope() -> Envelope:
-    """Motors 1 and 3, fault times 12 and 22 s, switch delays 0, 50 and 100 ms; motor 1 is
-    lost at 50 ms after the 22 s fault only, motor 3 at 100 ms at both times."""
+def hand_envelope(delays=(0.0, 0.5, 1.0)) -> Envelope:
+    """Motors 1, 3 and 4, fault times 12 and 22 s, the given switch delays (0, 0.5, 1 s:
+    whole milliseconds either side of a wrong scale); motor 1 is lost at the second delay
+    after the 22 s fault only, motor 3 at the third at both times, motor 4 always.
+    Detection 0.1 s (motor 1) and 0.2 s after the fault."""
     rows = []
-    for k in (1, 3):
+    for k in (1, 3, 4):
         for t in (22.0, 12.0):
-            for d in (0.0, 0.05, 0.1):
-                ok = not ((k == 1 and t == 22.0 and d == 0.05) or (k == 3 and d == 0.1))
+            for i, d in enumerate(delays):
+                ok = not ((k == 1 and t == 22.0 and i == 1) or (k == 3 and i == 2) or k == 4)
                 rows.append({"motor": k, "fault_time_s": t, "switch_delay_s": d,
                              "latency_s": d + 0.002, "survived": ok,
                              "crash_reason": None if ok else "ground",
                              "flip_time_s": None, "max_tilt_deg": 30.0 + d,
                              "altitude_loss_m": 0.1 if ok else None,
                              "rmse_post_fault_m": 0.05 if ok else None,
-                             "detection_delay_s": 0.002 if k == 1 else 0.003,
+                             "detection_delay_s": 0.1 if k == 1 else 0.2,
                              "isolated_motor": k})
     return Envelope(PHYSICAL, PATH_NAMES["paper"], rows)
 
@@ -92,24 +94,27 @@ def test_envelope_markdown_is_exactly_the_hand_worked_summary():
     assert text == (
         "# Survival envelope: `physical` on path `paper`\n\n"
         "Complete loss of one motor; the spinning controller takes over `switch delay` after "
-        "the rate detector isolates it (detection 2.0-3.0 ms after the fault). Noise 0.002 "
-        "rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs 10 s past the "
-        "fault; lost = ground contact, divergence or NaN (a flip alone is not). 12 flights.\n\n"
+        "the rate detector isolates it (detection 100.0-200.0 ms after the fault). Noise "
+        "0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs 10 s past the "
+        "fault; lost = ground contact, divergence or NaN (a flip alone is not). 18 flights.\n\n"
         "| Motor | Largest switch delay survived at every fault time | Largest survived at "
         "any | Survived (of flights) |\n|---|---|---|---|\n"
-        "| 1 | 0 ms | 100 ms | 5 of 6 |\n"
-        "| 3 | 50 ms | 50 ms | 4 of 6 |\n\n"
+        "| 1 | 0 ms | 1000 ms | 5 of 6 |\n"
+        "| 3 | 500 ms | 500 ms | 4 of 6 |\n"
+        "| 4 | none | none | 0 of 6 |\n\n"
         "Survivors per switch delay (all motors and fault times):\n\n"
-        "| Switch delay | 0 ms | 50 ms | 100 ms |\n|---|---|---|---|\n"
-        "| Survived | 4/4 | 3/4 | 2/4 |\n\n"
+        "| Switch delay | 0 ms | 500 ms | 1000 ms |\n|---|---|---|---|\n"
+        "| Survived | 4/6 | 3/6 | 2/6 |\n\n"
         "Fault times [s]: 12, 22. The table of every flight is envelope.csv.\n\n"
         "![envelope](e.png)\n")
     env = hand_envelope()
-    one = Envelope(env.vehicle, env.path, [dict(r, detection_delay_s=0.002) for r in env.rows])
-    assert "(detection 2.0 ms after the fault)" in markdown(one, figure=None)
+    one = Envelope(env.vehicle, env.path, [dict(r, detection_delay_s=0.1) for r in env.rows])
+    assert "(detection 100.0 ms after the fault)" in markdown(one, figure=None)
     none = Envelope(env.vehicle, env.path, [dict(r, detection_delay_s=None) for r in env.rows])
     text = markdown(none, figure=None)
     assert "(detection never)" in text and "![envelope]" not in text
+    single = markdown(hand_envelope(delays=(0.1,)), figure=None)
+    assert "| Switch delay | 100 ms |" in single and "| Survived | 4/6 |" in single
 
 
 def test_envelope_csv_and_grid_hold_every_flight(tmp_path):
@@ -118,21 +123,29 @@ def test_envelope_csv_and_grid_hold_every_flight(tmp_path):
     env = hand_envelope()
     write_csv(env, tmp_path / "e.csv")
     lines = (tmp_path / "e.csv").read_text().splitlines()
-    assert lines[0] == ",".join(COLUMNS) and len(lines) == 13
-    assert lines[2] == "1,22.0,0.05,0.052000000000000005,False,ground,,30.05,,,0.002,1"
-    grid = survival_grid(env, 1)  # rows: 12 then 22 s; columns: 0, 50, 100 ms
+    assert lines[0] == ",".join(COLUMNS) and len(lines) == 19
+    assert lines[2] == "1,22.0,0.5,0.502,False,ground,,30.5,,,0.1,1"
+    grid = survival_grid(env, 1)  # rows: 12 then 22 s; columns: the three delays
     assert grid.tolist() == [[1.0, 1.0, 1.0], [1.0, 0.0, 1.0]]
     assert survival_grid(env, 3).tolist() == [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
     assert np.isnan(survival_grid(env, 2)).all()
     fig = envelope_figure(env)
-    assert [ax.get_title() for ax in fig.axes] == ["motor 1", "motor 3"]
+    assert [ax.get_title() for ax in fig.axes] == ["motor 1", "motor 3", "motor 4"]
     img = fig.axes[0].get_images()[0]
     assert np.array_equal(img.get_array(), survival_grid(env, 1))
-    assert img.get_extent() == [-25.0, 125.0, -0.5, 1.5]
+    assert img.get_extent() == [-250.0, 1250.0, -0.5, 1.5]  # cells centred on the delays
+    assert img.origin == "lower" and img.get_cmap().name == "RdYlGn"  # 12 s at the bottom
+    assert img.get_clim() == (0, 1)  # lost red, survived green
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["12", "22"]
     assert fig.axes[0].get_xlabel() == "switch delay [ms]"
     assert fig.axes[0].get_ylabel() == "fault time [s]"
     assert fig.get_suptitle() == "physical, path paper: survived (green) or lost (red)"
+    shifted = envelope_figure(hand_envelope(delays=(0.1, 0.3))).axes[0].get_images()[0]
+    assert shifted.get_extent() == pytest.approx([0.0, 400.0, -0.5, 1.5])
+    one = Envelope(env.vehicle, env.path, [r for r in hand_envelope((0.1,)).rows
+                                           if r["motor"] == 1])
+    lone = envelope_figure(one).axes[0].get_images()[0]  # one motor, one delay
+    assert lone.get_extent() == pytest.approx([87.5, 112.5, -0.5, 1.5])
 
 
 def test_envelope_flights_carry_the_studys_settings_and_refuse_bad_grids(monkeypatch):
@@ -169,4 +182,7 @@ def test_run_envelope_defaults_to_four_fault_times_and_reports_progress_per_chun
     assert DEFAULT_FAULT_TIMES_S == (12.0, 22.0, 32.0, 42.0) and seen == [3, 1]
     assert all(r["survived"] and r["crash_reason"] is None for r in env.rows)
     assert all(0.0 <= r["latency_s"] < 0.005 for r in env.rows)  # detection 1-3 ms
+    for r in env.rows:  # a hover above the ground: a small tilt and height lost
+        assert 5.0 < r["max_tilt_deg"] < 90.0 and 0.0 <= r["altitude_loss_m"] < 0.5
+        assert 0.0 < r["rmse_post_fault_m"] < 0.5 and r["isolated_motor"] == 1
     assert set(env.rows[0]) == set(E_COLUMNS)

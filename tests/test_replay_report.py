@@ -143,6 +143,8 @@ def test_residual_figure_shows_the_series_threshold_alarm_fault_and_airborne_spa
         "p' residual", "q' residual", "r' residual"]
     for k in range(3):
         assert np.array_equal(bottom.get_lines()[k].get_ydata(), rp.series[:, 1 + k])
+        assert np.array_equal(bottom.get_lines()[k].get_xdata(), rp.series[:, 0])
+    assert top.get_shared_x_axes().joined(top, bottom)
     span = top.patches[0]  # axvspan: one rectangle over the airborne samples
     assert span.get_x() == pytest.approx(0.2)
     assert span.get_x() + span.get_width() == pytest.approx(0.8)
@@ -158,11 +160,13 @@ def test_residual_figure_shows_the_series_threshold_alarm_fault_and_airborne_spa
 
 def test_effectiveness_figure_plots_one_minus_the_lost_fraction_clipped():
     rp = fake()
-    rp.series[0, 4] = 3.0  # a wild estimate is shown at the -0.5 clip
+    rp.series[0, 4] = 3.0  # wild estimates are shown at the clips, -0.5 and 1.5
+    rp.series[1, 4] = -3.0
     ax = effectiveness_figure(rp).axes[0]
     lines = ax.get_lines()
     assert [ln.get_label() for ln in lines] == ["motor 1", "motor 2", "motor 3", "motor 4"]
-    assert lines[0].get_ydata()[0] == -0.5
+    assert lines[0].get_ydata()[0] == -0.5 and lines[0].get_ydata()[1] == 1.5
+    assert np.array_equal(lines[0].get_xdata(), rp.series[:, 0])
     assert np.allclose(lines[2].get_ydata()[6:], 0.1)
     assert ax.get_ylabel() == "estimated effectiveness"
     assert ax.get_xlabel() == "time since the log's start [s]"
@@ -202,6 +206,9 @@ def test_labels_file_rows_and_each_error_in_full(tmp_path):
             read_labels(f)
     f.write_text("log,fault_time_s,motor\nf,1e7,1\ng,-1e7,4\n")  # the range's ends
     assert read_labels(f)["f"].fault_time_s == 1e7
+    f.write_text("log,fault_time_s,motor\nf,10000000.5,1\n")
+    with pytest.raises(InputError, match="out of range"):
+        read_labels(f)
     f.write_text("log,fault_time_s,motor\n" + "".join(f"x{i},1,1\n" for i in range(MAX_LABELS)))
     assert len(read_labels(f)) == MAX_LABELS
     f.write_text("log,fault_time_s,motor\n" + "x,1,1\n" * (MAX_LABELS + 1))

@@ -132,7 +132,7 @@ def campaign_table():
     q["detection_delay_s"] *= 100
     q["rmse_post_fault_m"] *= 2
     sw = []
-    for th, fa in ((0.01, 2), (0.02, 0)):
+    for th, fa in ((0.02, 0), (0.01, 2)):  # not in threshold order: kept as flown
         kw = dict(pair=f"s{th:g}", sweep=True, threshold_rad=th, persistence=2, confirm_loss=0.5)
         sw += [row(detected=i < fa, false_alarm=i < fa, **kw) for i in range(72)]
         sw += [row(healthy=False, detected=True, detection_delay_s=d + th, fault_motor=1,
@@ -158,8 +158,8 @@ def test_summary_markdown_is_exactly_the_hand_worked_report(tmp_path):
     assert text.startswith('{\n  "flights": 310,\n  "pairs": {\n    "h / v / paper": {\n')
     assert text.endswith("}\n") and json.loads(text) == s
     assert s["timing"] == TIMING
-    assert [w["setting"] for w in s["sweep"]] == ["s0.01", "s0.02"]
-    assert s["sweep"][1] == {"setting": "s0.02", "threshold_rad": 0.02, "persistence": 2,
+    assert [w["setting"] for w in s["sweep"]] == ["s0.02", "s0.01"]
+    assert s["sweep"][0] == {"setting": "s0.02", "threshold_rad": 0.02, "persistence": 2,
                              "confirm_loss": 0.5, "false_alarms_per_flight_hour": 0.0,
                              "false_alarm_flights": 0,
                              "detection_delay_p95_s": pytest.approx(4.92),
@@ -213,7 +213,8 @@ def test_tradeoff_figure_plots_p95_delay_against_false_alarm_rate():
     (line,) = ax.get_lines()
     assert list(line.get_xdata()) == pytest.approx([4910.0, 4920.0])
     assert list(line.get_ydata()) == pytest.approx([2.0, 0.0])
-    assert line.get_label() == "persistence 2, confirm 0.5"
+    assert line.get_label() == "persistence 2, confirm 0.5" and line.get_marker() == "o"
+    assert ax.get_title() == "Threshold sweep (labels: sigma [rad])"
     assert [t.get_text() for t in ax.texts] == ["0.01", "0.02"]
     assert ax.get_xlabel() == "p95 detection delay [ms]"
     assert ax.get_ylabel() == "false alarms per flight hour (healthy)"
@@ -239,6 +240,8 @@ def test_statistics_edge_cases_give_none_and_keep_their_order():
     s = pair_stats(df.iloc[:3])
     assert s["false_alarms_per_flight_hour"] is None and s["detection_delay_max_s"] is None
     assert s["healthy_survival_rate"] is None
+    half = pd.DataFrame([row() for _ in range(35)] + [row(detected=True, false_alarm=True)])
+    assert pair_stats(half)["false_alarms_per_flight_hour"] == pytest.approx(2.0)  # 1 in 0.5 h
     assert list(s["isolation_confusion"]) == ["2", "3"]
     assert s["isolation_confusion"]["3"]["none"] == 2
     assert list(type_stats(df)) == ["off", "stuck"]

@@ -178,11 +178,11 @@ def write_table(rows: list[dict], file: Path) -> None:
             "fault_time_s", "fault_motor", "detection_delay_s", "isolation_correct",
             "airborne_s", *(f"effectiveness{k}" for k in range(1, N_ROTORS + 1))]
     with open(file, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         for r in rows:
             flat = dict(r)
             for k, e in enumerate(r["estimated_effectiveness"], start=1):
                 flat[f"effectiveness{k}"] = e
-            w.writerow({k: ("" if flat.get(k) is None else flat.get(k)) for k in keys})
+            w.writerow({k: flat.get(k) for k in keys})  # csv writes None as ""
 

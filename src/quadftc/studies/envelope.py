@@ -115,7 +115,7 @@ def write_csv(env: Envelope, file: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for r in env.rows:
-            w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
+            w.writerow({k: r[k] for k in COLUMNS})  # csv writes None as ""
 
 
 def _ms(x: float | None) -> str:

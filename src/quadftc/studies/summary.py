@@ -85,7 +85,7 @@ def type_stats(df) -> dict[str, Any]:
     """Detection, isolation and survival of one pair's faulty flights per fault type."""
     out: dict[str, Any] = {}
     faulty = df[~df["healthy"]]
-    for kind, g in faulty.groupby("fault_type", sort=True):
+    for kind, g in faulty.groupby("fault_type"):  # sorted by type
         det = g[g["detected"] & ~g["false_alarm"]]
         delays = det["detection_delay_s"].astype(float)
         out[str(kind)] = {
