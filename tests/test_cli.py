@@ -148,12 +148,15 @@ def test_persistence_flag_delays_detection_by_its_samples(tmp_path):
 def test_switch_delay_flag_delays_the_switch(tmp_path):
     m0, _, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--duration", "25")
     m, scn, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--switch-delay",
-                    "0.01", "--duration", "25", name="d")
-    assert scn["switch_delay"] == 0.01
+                    "0.02", "--duration", "25", name="d")
+    assert scn["switch_delay"] == 0.02
     assert m0["switch_time_s"] == pytest.approx(m0["detection_time_s"], abs=1e-9)
-    assert m["switch_time_s"] - m["detection_time_s"] == pytest.approx(0.01, abs=1e-9)
-    # A larger transient: peak error 0.46 -> 0.67 m measured (20 ms: 0.89 m; 30 ms: a flip).
-    assert m["max_error_post_fault_m"] > 1.2 * m0["max_error_post_fault_m"]
+    assert m["switch_time_s"] - m["detection_time_s"] == pytest.approx(0.02, abs=1e-9)
+    # A larger transient: the vehicle tilts further and loses more height (measured, 0 / 20 /
+    # 30 / 50 / 75 ms: tilt 41 / 50 / 56 / 66 / 78 deg, height 0.041 / 0.048 / 0.053 / 0.27 m /
+    # lost; the peak position error is not monotone: 0.45 / 0.35 / 0.28 / 0.50 m).
+    assert m["max_tilt_deg"] > m0["max_tilt_deg"] + 5.0
+    assert m["altitude_loss_m"] > m0["altitude_loss_m"] + 0.004
 
 
 def test_deriv_tau_and_boundary_flags_hold_the_mssc_in_noise(tmp_path):

@@ -14,6 +14,7 @@ from quadftc import (
 )
 from quadftc.control.gains import mssc_gains
 from quadftc.control.spinning import (
+    _unactuated,
     gain_table,
     recovery_plan,
     reduced_model,
@@ -144,12 +145,53 @@ def test_closed_loop_linearisation_is_stable_at_the_spin(name, lost):
     rs, points, K = gain_table(v, lost, SpinConfig())
     plan = recovery_plan(v, lost, SpinConfig())
     top = plan.steady.spin
+    r_star = uncontrollable_spin(v, lost)
     for r in (top, 0.6 * top, 1.2 * top):
         i = int(np.argmin(np.abs(rs - r)))
         d = points[i]
         k = K[i][:d.m][:, list(range(4)) + list(range(4, 4 + d.m))]
         eig = np.linalg.eigvals(d.A - d.B @ k)
-        assert eig.real.max() < -0.1, (r, eig)
+        capped = d.m == 1 and 0.0 <= rs[i] / r_star < 1.0  # see the test below
+        assert eig.real.max() < (3.0 if capped else -0.1), (r, eig)
+
+
+@pytest.mark.parametrize("jtp", [None, 6.5e-6])
+def test_unactuated_feedback_below_r_star_is_capped_at_the_steady_designs(jtp):
+    """Below r* (0 < r / r* < 1) the gains on the unactuated rate and on the tilt it drives
+    are no larger than at the steady spin; the frozen designs there may have one slow
+    unstable mode (measured at most +2.93 1/s on `physical`), crossed in about 0.4 s of
+    spin-up; elsewhere the table is the LQR's."""
+    v = PHYSICAL if jtp is None else PHYSICAL.with_(rotor_inertia_kg_m2=jtp)
+    rs, points, K = gain_table(v, 1, SpinConfig())
+    r_star = uncontrollable_spin(v, 1)
+    i_eq = int(np.argmin(np.abs(rs - recovery_plan(v, 1, SpinConfig()).steady.spin)))
+    u, eu = _unactuated(points[i_eq])
+    k_rate, k_tilt = abs(K[i_eq, 0, :2] @ u), abs(K[i_eq, 0, 2:4] @ eu)
+    below = [i for i in range(len(rs)) if 0.0 <= rs[i] / r_star < 1.0]
+    assert len(below) >= 3
+    for i in below:
+        u, eu = _unactuated(points[i])
+        assert abs(K[i, 0, :2] @ u) <= k_rate * (1 + 1e-9)
+        assert abs(K[i, 0, 2:4] @ eu) <= k_tilt * (1 + 1e-9)
+        d = points[i]
+        eig = np.linalg.eigvals(d.A - d.B @ K[i][:1][:, [0, 1, 2, 3, 4]])
+        assert eig.real.max() < 3.0
+    # Above r* nothing is capped: faster than the steady spin the LQR's tilt gain exceeds
+    # the cap (measured 2.58 against 2.24 at 1.15 times the steady spin on `physical`).
+    i = int(np.argmin(np.abs(rs - 1.15 * rs[i_eq])))
+    assert abs(K[i, 0, 2:4] @ _unactuated(points[i])[1]) > 1.05 * k_tilt
+
+
+def test_smaller_rotor_inertia_still_survives_every_motor():
+    """Table 1's other reading, J_tp = 6.5e-6 kg m^2 (r* 5.1 rad/s instead of 15.8), in the
+    report's fault-tolerance setting (the paper's detector, 22-25 ms): every motor survives
+    (it flipped over within 0.16 s before the cap; RMSE after measured 0.060-0.062 m)."""
+    v = PHYSICAL_STUDY.plant.with_(rotor_inertia_kg_m2=6.5e-6)
+    res = simulate_batch([PHYSICAL_STUDY.with_(plant=v, faults=(Fault(k, 22.0),), log_every=0)
+                          for k in (1, 2, 3, 4)])
+    for r in res:
+        assert not r.metrics["crashed"] and r.metrics["flip_time_s"] is None
+        assert r.metrics["rmse_post_fault_m"] < 0.07
 
 
 def test_uncontrollable_spin_rate_is_where_gyroscopic_terms_cancel():

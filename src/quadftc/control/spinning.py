@@ -553,7 +553,45 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
         j = i if ok[i] else int(good[np.argmin(np.abs(good - i))])
         K[i] = K[j]
         points.append(chosen[j])
+    _cap_unactuated(v, lost, plan, rs, points, K)
     return rs, points, K  # type: ignore[return-value]
+
+
+def _unactuated(d: DesignPoint) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors of the rate (p, q) the pair's input does not drive and of the tilt error
+    (e1, e2) that rate drives (two rotors: one input)."""
+    a = d.A[:2, 4] / np.linalg.norm(d.A[:2, 4])
+    u = np.array([-a[1], a[0]])
+    eu = d.A[2:4, :2] @ u
+    return u, eu / np.linalg.norm(eu)
+
+
+def _cap_unactuated(v: Vehicle, lost: int, plan: RecoveryPlan, rs: np.ndarray,
+                    points: list, K: np.ndarray) -> None:
+    """Cap the feedback of the unactuated rate, and of the tilt it drives, below the
+    uncontrollable spin r* at its size in the design at the steady spin (two rotors).
+
+    Spinning up from r = 0, the rate across the pair's torque axis couples to the actuated
+    one only through (I_z - I_x) r + J_tp Omega: weak, and of the sign it loses at r*. The
+    LQR frozen there answers that rate with a gain ~ 1 / coupling (50 times the steady
+    design's on `physical`, 23 times with J_tp = 6.5e-6); a rate left by a late switch then
+    commands an actuated rate that tips the vehicle over (docs/spinning-flight.md,
+    section 2)."""
+    r_star = uncontrollable_spin(v, lost)
+    i_eq = int(np.argmin(np.abs(rs - plan.steady.spin)))
+    if r_star == 0.0 or points[i_eq].m != 1:
+        return
+    u, eu = _unactuated(points[i_eq])
+    k_rate, k_tilt = abs(K[i_eq, 0, :2] @ u), abs(K[i_eq, 0, 2:4] @ eu)
+    for i, d in enumerate(points):
+        if not 0.0 <= rs[i] / r_star < 1.0 or d.m != 1:
+            continue
+        u, eu = _unactuated(d)
+        kr, ke = K[i, 0, :2] @ u, K[i, 0, 2:4] @ eu
+        if abs(kr) > k_rate:
+            K[i, 0, :2] -= (kr - np.sign(kr) * k_rate) * u
+        if abs(ke) > k_tilt:
+            K[i, 0, 2:4] -= (ke - np.sign(ke) * k_tilt) * eu
 
 
 # ---------------------------------------------------------------------- packed tables
