@@ -186,3 +186,14 @@ def test_run_envelope_defaults_to_four_fault_times_and_reports_progress_per_chun
         assert 5.0 < r["max_tilt_deg"] < 90.0 and 0.0 <= r["altitude_loss_m"] < 0.5
         assert 0.0 < r["rmse_post_fault_m"] < 0.5 and r["isolated_motor"] == 1
     assert set(env.rows[0]) == set(E_COLUMNS)
+
+
+def test_envelope_figure_scale_and_axes_do_not_depend_on_the_outcomes():
+    from quadftc.studies.envelope import envelope_figure
+
+    env = hand_envelope()
+    calm = Envelope(env.vehicle, env.path, [dict(r, survived=True) for r in env.rows])
+    fig = envelope_figure(calm)
+    assert fig.axes[0].get_images()[0].get_clim() == (0, 1)  # all green, not rescaled
+    assert fig.axes[0].get_shared_y_axes().joined(fig.axes[0], fig.axes[2])
+    assert "![envelope](envelope.png)" in markdown(env)

@@ -65,3 +65,8 @@ def test_partial_loss_limit_is_zero_for_a_vehicle_without_headroom():
     # Hover at 95 % of the top speed: beyond the 90 % headroom, nothing to re-weight.
     slow = dataclasses.replace(v, speed_max_rad_s=float(max(v.hover_speeds)) / 0.95)
     assert G.partial_loss_limit(slow) == 0.0
+
+
+def test_rate_detector_rule_overrides_the_base_kind_and_time_constant():
+    d = G.rate_detector(X450, 0.01, 1e-3, DetectorConfig(kind="paper", rate_tau=0.01))
+    assert d.kind == "rate" and d.rate_tau == G.RATE_TAU_S

@@ -248,3 +248,18 @@ def test_statistics_edge_cases_give_none_and_keep_their_order():
     # RMSE histogram: survivors of faulty flights only, and log10 of positive values only.
     _, vals = rmse_hist(df.assign(sweep=False))
     assert list(vals["p"]) == pytest.approx([np.log10(0.2)])
+
+
+def test_tradeoff_figure_draws_one_line_per_persistence_and_confirmation():
+    def point(th, pe, cf, d95, fa):
+        return {"threshold_rad": th, "persistence": pe, "confirm_loss": cf,
+                "detection_delay_p95_s": d95, "false_alarms_per_flight_hour": fa}
+
+    sweep = [point(0.02, 1, 0.0, 0.03, 1.0), point(0.01, 1, 0.0, 0.02, 5.0),
+             point(0.01, 2, 0.0, 0.04, 0.5), point(0.01, 1, 0.3, 0.05, None)]
+    lines = tradeoff_figure(sweep).axes[0].get_lines()
+    assert [ln.get_label() for ln in lines] == [
+        "persistence 1, confirm 0", "persistence 1, confirm 0.3", "persistence 2, confirm 0"]
+    assert list(lines[0].get_xdata()) == pytest.approx([20.0, 30.0])  # by threshold
+    assert list(lines[0].get_ydata()) == [5.0, 1.0]
+    assert list(lines[1].get_ydata()) == [0.0]  # none per hour: drawn at 0

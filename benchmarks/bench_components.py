@@ -1,0 +1,146 @@
+"""Where a 50 s flight's time goes: each per-tick component of the loop run 50,000 times
+alone, in its own compiled loop, on the state of a healthy AFTC flight at 5 s.
+
+Run: python benchmarks/bench_components.py. Prints ms per 50,000 ticks (one 50 s flight at
+1 kHz) for each component and the whole loop; nothing here is a test. The parts add up to
+more than the loop (each alone loses the loop's shared loads); the shares are what counts.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+import quadftc.simulation as S
+from quadftc import Scenario, simulate
+from quadftc.control.allocation import allocate, allocation_tables
+from quadftc.control.mssc import N_WORK, mssc_control
+from quadftc.fdi.detection import detector_step, estimate_loss, filter_innovation
+from quadftc.fdi.observer import OS_INNOV, OS_MODEL_ACC, observer_step
+from quadftc.metrics import N_METRICS, metrics_update
+from quadftc.paths import reference
+from quadftc.paths.evaluate import N_REF
+from quadftc.plant.model import NX, X_ROTOR, rk4_step
+from quadftc.plant.sensors import measure
+from quadftc.plant.vehicle import N_ROTORS
+
+TICKS = 50_000
+DT = 1e-3
+
+
+@njit
+def _plant(x, vp, n):
+    k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
+    om = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
+    eff, wind = np.ones(N_ROTORS), np.zeros(3)
+    for _ in range(n):
+        rk4_step(x, om, eff, wind, vp, DT, k1, k2, k3, k4, xt)
+    return x[0]
+
+
+@njit
+def _sensors(x, sc, y, rng, n):
+    R, bias = np.zeros((3, 3)), np.zeros(3)
+    for _ in range(n):
+        measure(x, sc, R, y, rng, bias)
+    return y[0]
+
+
+@njit
+def _observer(ost, y, om, vp, oc, n):
+    for _ in range(n):
+        observer_step(ost, y, om, vp, oc, DT)
+    return ost[0]
+
+
+@njit
+def _detector(ds, ost, rotor, vp, dc, n):
+    innov, macc = np.zeros(3), np.zeros(3)
+    for i in range(n):
+        for k in range(3):
+            innov[k] = ost[OS_INNOV + k]
+            macc[k] = ost[OS_MODEL_ACC + k]
+        estimate_loss(ds, innov, rotor, vp, dc, DT)
+        filter_innovation(ds, innov, macc, dc, DT)
+        detector_step(ds, 0.0, 0.0, rotor, 5.0 + i * DT, dc, vp)
+    return ds[0]
+
+
+@njit
+def _reference(pa, n):
+    ref, s = np.zeros(N_REF), 0.0
+    for i in range(n):
+        reference(pa, i * DT, ref)
+        s += ref[0]
+    return s
+
+
+@njit
+def _controller(y, rotor, vp, cc, cs, pa, n):
+    ref = np.zeros(N_REF)
+    R, W, wk, u, om = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(N_WORK), np.zeros(4), \
+        np.zeros(N_ROTORS)
+    A = allocation_tables(vp)
+    reference(pa, 5.0, ref)
+    for _ in range(n):
+        mssc_control(y, ref, rotor, vp, cc, cs, DT, R, W, wk, u)
+        allocate(A, 0, u, vp, om)
+    return om[0]
+
+
+@njit
+def _metrics(mt, n):
+    for i in range(n):
+        metrics_update(mt, i * DT, DT, 0.01, 0.0, 0.0, 1.0, 22.0, True, False, 50.0)
+    return mt[0]
+
+
+def _ms(fn, *args) -> float:
+    fn(*args[:-1], 10)  # compile
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
+
+
+def main() -> None:
+    scn = Scenario(scheme="aftc", log_every=0)
+    p, rng = scn.pack(), scn.rng()
+    st, mt = np.zeros(S.N_CORE), np.zeros(N_METRICS)
+    log = np.zeros((1, len(S.LOG_COLUMNS)))
+    S.core_init(p.plant, p.model, p.faults, p.sensors, p.observer, p.run, p.wind, rng, st, mt)
+    S.core_advance(p.plant, p.model, p.faults, p.sensors, p.observer, p.detector, p.mssc,
+                   p.pid, p.spin, p.wind, p.supervisor, p.run, p.path, rng, st, 5000,
+                   S.SOURCE_BUILTIN, np.zeros(4), log, mt)
+    x = st[S.C_X:S.C_X + NX]
+    y = st[S.C_Y:S.C_OST]
+    ost = st[S.C_OST:S.C_DS]
+    ds = st[S.C_DS:S.C_SS]
+    cs = st[S.C_CS:S.C_PS]
+    rotor = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
+    parts = {
+        "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), p.plant, TICKS),
+        "controller (MSSC + allocation)": _ms(_controller, y.copy(), rotor, p.model, p.mssc,
+                                              cs.copy(), p.path, TICKS),
+        "observer": _ms(_observer, ost.copy(), y.copy(), rotor, p.model, p.observer, TICKS),
+        "detector (estimate, filter, test)": _ms(_detector, ds.copy(), ost.copy(), rotor,
+                                                 p.model, p.detector, TICKS),
+        "reference (paper path)": _ms(_reference, p.path, TICKS),
+        "sensors": _ms(_sensors, x.copy(), p.sensors, y.copy(), scn.rng(), TICKS),
+        "metrics": _ms(_metrics, mt.copy(), TICKS),
+    }
+    simulate(scn)
+    whole = min(simulate(scn).metrics["wall_time_s"] for _ in range(10)) * 1e3
+    print(f"quadftc loop components, ms per {TICKS:,} ticks (a 50 s flight), best of 5")
+    for name, ms in parts.items():
+        print(f"  {name:36s} {ms:7.2f} ms  ({ms / sum(parts.values()) * 100:4.1f} % of the parts)")
+    print(f"  {'sum of the parts':36s} {sum(parts.values()):7.2f} ms")
+    print(f"  {'the whole loop (simulate, best of 10)':36s} {whole:7.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
