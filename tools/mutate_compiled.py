@@ -114,7 +114,10 @@ def run_tests(src: Path, cache: Path, timeout: float, tests: tuple[str, ...]) ->
                            capture_output=True, text=True, check=False)
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0
-    code = {0: "survived", 1: "killed"}.get(r.returncode, f"error {r.returncode}")
+    # pytest: 1 tests failed; 2 collection interrupted (here: the mutant breaks an import
+    # or a module-level computation, with an unmutated baseline passing); 3 internal error.
+    code = {0: "survived", 1: "killed", 2: "killed (error)", 3: "killed (error)"}.get(
+        r.returncode, f"error {r.returncode}")
     if code == "killed" and ("TypingError" in r.stdout or "LoweringError" in r.stdout):
         code = "killed (compile)"
     return code, time.perf_counter() - t0
