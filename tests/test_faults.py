@@ -134,3 +134,31 @@ def test_scenario_checks_faults_against_the_flight_and_vehicle():
         Scenario(faults=Fault(1, type="stuck", speed=2000.0))  # paper rotors reach 900 rad/s
     with pytest.raises(ValueError, match="at most 8 faults"):
         Scenario(faults=tuple(Fault(1 + i % 4, at=1.0 + i) for i in range(9)))
+
+
+def test_gusts_keep_the_dryden_intensity_and_correlation():
+    """The discrete first-order gust g(n+1) = a g(n) + sigma sqrt(1 - a^2) xi: stationary
+    standard deviation sigma and lag-one correlation a = exp(-V dt / L) on each axis
+    (200,000 steps of 0.1 s: over seeds 0-9 sigma came within 0.7 % and a within 0.0033)."""
+    from numba import njit
+
+    from quadftc.plant.disturbances import W_L_U, W_SIG_U, W_V, WindConfig, wind_init, wind_step
+
+    wc = WindConfig(mean_speed_m_s=5.0, turbulence="moderate").pack()
+    dt, n = 0.1, 200_000
+
+    @njit
+    def fly(wc, seed_rng, n):
+        gust, wind = np.zeros(3), np.zeros(3)
+        wind_init(wc, gust, seed_rng)
+        out = np.zeros((n, 3))
+        for k in range(n):
+            wind_step(wc, gust, dt, seed_rng, wind)
+            out[k] = gust
+        return out
+
+    g = fly(wc, np.random.default_rng(3), n)
+    for i in range(3):
+        a = np.exp(-wc[W_V] * dt / wc[W_L_U + i])
+        assert np.std(g[:, i]) == pytest.approx(wc[W_SIG_U + i], rel=0.03)
+        assert np.corrcoef(g[:-1, i], g[1:, i])[0, 1] == pytest.approx(a, abs=0.01)
