@@ -197,3 +197,15 @@ def test_envelope_figure_scale_and_axes_do_not_depend_on_the_outcomes():
     assert fig.axes[0].get_images()[0].get_clim() == (0, 1)  # all green, not rescaled
     assert fig.axes[0].get_shared_y_axes().joined(fig.axes[0], fig.axes[2])
     assert "![envelope](envelope.png)" in markdown(env)
+
+
+def test_envelope_says_when_flights_are_lost_before_any_detection():
+    """A 10 m circle in the envelope's setting: the healthy `physical` flips in the climb
+    (measured at 3.5 s), so no fault is ever detected; ENVELOPE.md must say so rather than
+    read the lost cells as a latency limit."""
+    from quadftc import CirclePath
+
+    env = run_envelope(PHYSICAL, CirclePath(height_m=10.0), [0.0], [22.0], motors=(1,))
+    assert not env.rows[0]["survived"] and env.rows[0]["detection_delay_s"] is None
+    assert "**1 of 1 flights were lost with their fault never detected**" in markdown(env)
+    assert "never detected" not in markdown(hand_envelope())

@@ -118,7 +118,8 @@ def write_csv(env: Envelope, file: Path) -> None:
             w.writerow({k: r[k] for k in COLUMNS})  # csv writes None as ""
 
 
-def _ms(x: float | None) -> str:
+def ms_text(x: float | None) -> str:
+    """A delay [s] as whole milliseconds, or "none"."""
     return "none" if x is None else f"{1e3 * x:.0f} ms"
 
 
@@ -142,7 +143,7 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     for k in sorted({r["motor"] for r in rows}):
         l_all, l_any = env.largest_survived(k)
         mine = [r for r in rows if r["motor"] == k]
-        L.append(f"| {k} | {_ms(l_all)} | {_ms(l_any)} | "
+        L.append(f"| {k} | {ms_text(l_all)} | {ms_text(l_any)} | "
                  f"{sum(r['survived'] for r in mine)} of {len(mine)} |")
     L.append("")
     L.append("Survivors per switch delay (all motors and fault times):\n")
@@ -153,6 +154,11 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
         f"{sum(r['survived'] for r in rows if r['switch_delay_s'] == d)}/{n_per}"
         for d in delays) + " |")
     L.append("")
+    blind = sum(1 for r in rows if not r["survived"] and r["detection_delay_s"] is None)
+    if blind:
+        L.append(f"**{blind} of {len(rows)} flights were lost with their fault never "
+                 "detected**, most likely before it (the healthy vehicle cannot fly this path "
+                 "in this setting): their cells say nothing about latency.\n")
     L.append("Fault times [s]: " + ", ".join(f"{t:g}" for t in times) + ". The table of "
              "every flight is envelope.csv.\n")
     if figure:
