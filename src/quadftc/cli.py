@@ -433,7 +433,8 @@ def _cmd_envelope(a: argparse.Namespace) -> int:
         (stage / "ENVELOPE.md").write_text(E.markdown(env))
 
     _write_staged(out, write)
-    best = ", ".join(f"motor {k}: {E._ms(env.largest_survived(k)[0])}" for k in (1, 2, 3, 4))
+    best = ", ".join(f"motor {k}: {E.ms_text(env.largest_survived(k)[0])}"
+                     for k in sorted({r["motor"] for r in env.rows}))
     _say(f"quadftc envelope: largest switch delay survived at every fault time: {best} -> "
          f"{out / 'ENVELOPE.md'}")
     return 0
