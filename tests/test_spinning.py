@@ -166,6 +166,9 @@ def test_unactuated_feedback_below_r_star_is_capped_at_the_steady_designs(jtp):
     r_star = uncontrollable_spin(v, 1)
     i_eq = int(np.argmin(np.abs(rs - recovery_plan(v, 1, SpinConfig()).steady.spin)))
     u, eu = _unactuated(points[i_eq])
+    # On '+' with rotor 1 lost the pair (2, 4) lies on body y and torques about x: the
+    # unactuated rate is q, and q tilts the thrust axis across t1 (body x).
+    assert abs(u[1]) == pytest.approx(1.0, abs=1e-6) and abs(eu[0]) > 0.99
     k_rate, k_tilt = abs(K[i_eq, 0, :2] @ u), abs(K[i_eq, 0, 2:4] @ eu)
     below = [i for i in range(len(rs)) if 0.0 <= rs[i] / r_star < 1.0]
     assert len(below) >= 3
