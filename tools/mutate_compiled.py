@@ -146,6 +146,9 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=900.0, help="per mutant [s]")
     ap.add_argument("--out", default="mutants-compiled.json")
     a = ap.parse_args()
+    if not (1 <= a.sample <= 10_000 and 1 <= a.jobs <= 64 and 1.0 <= a.timeout <= 86_400.0):
+        ap.error(f"--sample {a.sample} (1-10000), --jobs {a.jobs} (1-64), --timeout "
+                 f"{a.timeout} (1-86400 s)")
     # The unmutated copy must pass first: a failing baseline would count as kills.
     base = one(None, a.timeout, TESTS)
     print(f"baseline (no mutation, cold numba cache): {base['verdict']} in {base['wall_s']} s",
