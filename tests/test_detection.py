@@ -25,16 +25,21 @@ from quadftc.control.gains import mssc_gains, observer_gains, partial_loss_limit
 from quadftc.fdi.detection import (
     DS_DETECTED,
     DS_EST,
+    DS_JERK,
+    DS_MODEL,
     DS_MOTOR,
+    DS_RATE,
     DS_TIME,
     N_DET_STATE,
     angle_signature,
     detector_step,
     estimate_loss,
     isolate,
+    rate_detector_step,
 )
 from quadftc.fdi.observer import N_OBS_STATE, OS_X, observer_init, observer_step
 from quadftc.plant.model import E_PHI, E_Z
+from quadftc.plant.vehicle import V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
 PAPER = preset("paper")
@@ -272,3 +277,49 @@ def test_rate_detector_is_armed_after_arm_s():
     assert 1.0 <= m["detection_time_s"] < 1.01 and m["isolated_motor"] == 1
     m0 = simulate(base.with_(detector=replace(base.detector, arm_s=0.0))).metrics
     assert 0.5 < m0["detection_time_s"] < 0.505 and m0["isolated_motor"] == 1
+
+
+@pytest.mark.parametrize("term", [DS_MODEL, DS_JERK])
+def test_rate_threshold_adapts_to_the_model_acceleration_and_its_change(term):
+    """The rate kind's test is s - u (|m| + |j| tau_m) >= threshold, with s, m, j the lost
+    fractions that explain the residual, the model's acceleration and its change per second
+    along rotor 1's signature; tau_m = 1 / min(k_up, k_down). A residual 10 % of the margin
+    above the adapted threshold is flagged, 10 % below it is not (x450: g_1 has three
+    unequal components, so a wrong slot moves the margin)."""
+    vp = preset("x450").pack()
+    g = vp[V_SIG:V_SIG + 3]
+    assert len({round(abs(c), 6) for c in g}) == 3
+    hover = vp[V_B] * vp[V_HOVER] ** 2
+    tau_m = 1.0 / min(vp[V_KM_UP], vp[V_KM_DOWN])
+    unc, thr, margin = 0.2, 0.15, 0.1
+    size = margin / unc / (tau_m if term == DS_JERK else 1.0)  # the fraction that gives margin
+    dc = DetectorConfig(kind="rate", loss_threshold=thr, model_uncertainty=unc).pack()
+    for above, want in ((0.1, 1.0), (-0.1, 0.0)):
+        for sign in (1.0, -1.0):  # |m|, |j|: a rotor speeding up or slowing down
+            ds = np.zeros(N_DET_STATE)
+            ds[DS_RATE:DS_RATE + 3] = -(thr + margin * (1.0 + above)) * hover * g
+            ds[term:term + 3] = -sign * size * hover * g
+            rate_detector_step(ds, np.zeros(4), 2.0, dc, vp)
+            assert ds[DS_DETECTED] == want, (above, sign)
+            assert ds[DS_MOTOR] == (1.0 if want else 0.0)
+
+
+def test_estimated_loss_in_a_lost_mode_is_the_estimate_the_switch_was_made_on():
+    """Once a rotor is commanded off its loss is unobservable: estimated_loss is the estimate
+    when the partial mode escalated to 'lost' (at least the partial limit, 0.665 on
+    `physical`; measured 0.665-0.691 for 85 % and complete losses). Until 2026-12-15 it read
+    the spin-down, 0.0-0.39 for a complete loss."""
+    v = preset("physical")
+    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=23.0,
+                               log_every=0)
+    limit = partial_loss_limit(v)
+    for k in range(1, 5):
+        m = simulate(scn.with_(faults=Fault(k, 22.0, 1.0))).metrics
+        assert m["mode_after_switch"] == f"motor {k} lost"
+        assert limit <= m["estimated_loss"] <= limit + 0.05
+        # Detected but not yet switched at the end: the estimator, still running, reads the
+        # loss itself (est_tau 10 ms; measured 0.969-0.974 at 0.1 s, before the tumble).
+        late = simulate(scn.with_(faults=Fault(k, 22.0, 1.0), switch_delay=5.0,
+                                  duration=22.1)).metrics
+        assert late["switch_time_s"] is None and late["isolated_motor"] == k
+        assert late["estimated_loss"] >= 0.95

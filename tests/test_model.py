@@ -6,6 +6,18 @@ from scipy.spatial.transform import Rotation
 
 from quadftc import PRESET_NAMES, Rotor, Vehicle, preset
 from quadftc.plant.model import (
+    E_P,
+    E_PHI,
+    E_PSI,
+    E_Q,
+    E_R,
+    E_THETA,
+    E_U,
+    E_V,
+    E_W,
+    E_X,
+    E_Y,
+    E_Z,
     NX,
     X_QUAT,
     X_RATE,
@@ -19,7 +31,7 @@ from quadftc.plant.model import (
     rk4_step,
     rotation_matrix,
 )
-from quadftc.plant.sensors import true_euler_state
+from quadftc.plant.sensors import SensorConfig, measure, sensor_init, true_euler_state
 from quadftc.plant.vehicle import V_MIX
 
 PAPER = preset("paper")
@@ -346,3 +358,38 @@ def test_subnormal_rotor_speeds_are_flushed_to_rest():
     for _ in range(20000):  # 20 s at 50 1/s: exp(-1000) would be subnormal
         step(x, np.zeros(4), v.pack(), 1e-3)
     assert np.all(x[X_ROTOR:] == 0.0)
+
+
+def test_sensors_add_each_channels_noise_the_bias_and_clip_the_gyro():
+    """measure: position, velocity, angle and rate noise, each with its own std about the
+    true Euler state; one constant gyro bias per axis (sensor_init); rates clipped at the
+    gyro range. 20,000 draws: the std of a std estimate is 0.5 %, so 3 % is six of it."""
+    sc = SensorConfig(angle_noise_rad=0.01, rate_noise_rad_s=0.02, gyro_range_deg_s=100.0,
+                      position_noise_m=0.3, velocity_noise_m_s=0.05, gyro_bias_rad_s=0.1)
+    pk = sc.pack()
+    x = np.zeros(NX)
+    x[0:3] = (1.0, -2.0, 3.0)
+    x[3:6] = (0.5, 0.2, -0.1)
+    x[X_QUAT:X_QUAT + 4] = Rotation.from_euler("ZYX", [0.4, 0.1, -0.2]).as_quat(
+        scalar_first=True)
+    x[X_RATE:X_RATE + 3] = (0.3, 5.0, -0.2)  # q beyond the 100 deg/s range (1.745 rad/s)
+    rng = np.random.default_rng(7)
+    bias = np.zeros(3)
+    sensor_init(pk, rng, bias)
+    assert np.all(bias != 0.0) and np.all(np.abs(bias) < 0.5)
+    truth, R = np.zeros(12), np.zeros((3, 3))
+    true_euler_state(x, R, truth)
+    n = 20_000
+    out = np.zeros((n, 12))
+    for i in range(n):
+        measure(x, pk, R, out[i], rng, bias)
+    err = out - truth
+    lim = np.deg2rad(100.0)
+    for slots, std in (((E_X, E_Y, E_Z), 0.3), ((E_U, E_V, E_W), 0.05),
+                       ((E_PHI, E_THETA, E_PSI), 0.01), ((E_P, E_R), 0.02)):
+        for i in slots:
+            shift = bias[(E_P, E_Q, E_R).index(i)] if i in (E_P, E_R) else 0.0
+            assert np.mean(err[:, i]) == pytest.approx(shift, abs=5 * std / np.sqrt(n)), i
+            assert np.std(err[:, i]) == pytest.approx(std, rel=0.03), i
+    assert np.all(out[:, E_Q] == lim)  # clipped
+    assert abs(np.corrcoef(err[:, E_X], err[:, E_Y])[0, 1]) < 0.03  # independent draws

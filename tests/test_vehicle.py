@@ -210,3 +210,37 @@ def test_arm_and_thrust_to_weight():
     x500 = preset("x500")
     assert x500.arm_m == pytest.approx(0.174 * math.sqrt(2))
     assert x500.max_thrust_n / (x500.mass_kg * x500.gravity_m_s2) == pytest.approx(1.745, abs=1e-3)
+
+
+@pytest.mark.parametrize("lost", [1, 2, 3, 4])
+def test_pid_fail_safe_gives_the_pair_the_thrust_and_axis_torque_it_asks(lost):
+    """PID fail-safe (Fig. 4) on an X vehicle with products of inertia: with the position on
+    its reference the pair carries m g / cos(tilt) between them and a torque about the
+    pair's axis e of (e^T I e)(-kp angle - kd rate), angle = e . (phi, theta). Checked with
+    the torque r x F of the rotor positions, outside the package's tables."""
+    from quadftc.control.pid import N_PID_STATE, PIDConfig, pid_control
+    from quadftc.paths.evaluate import N_REF
+
+    v = x_quad(products_of_inertia_kg_m2=(4e-4, -3e-4, 5e-4))
+    vp = v.pack()
+    cfg = PIDConfig()
+    phi, theta, p, q = 0.03, -0.02, 0.1, -0.05
+    y = np.zeros(12)
+    y[6], y[7], y[8], y[9] = phi, p, theta, q  # E_PHI, E_P, E_THETA, E_Q
+    ref = np.zeros(N_REF)
+    out, u = np.zeros(4), np.zeros(4)
+    pid_control(y, ref, lost, vp, cfg.pack(), np.zeros(N_PID_STATE), 1e-3, np.zeros((3, 3)),
+                np.zeros((3, 3)), out, u)
+    opposite = {1: 2, 2: 1, 3: 4, 4: 3}[lost]  # PX4 order: 1-2 and 3-4 are diagonals
+    assert out[lost - 1] == 0.0 and out[opposite - 1] == 0.0
+    a, b = (i for i in range(4) if i not in (lost - 1, opposite - 1))
+    thrust = v.thrust_coefficients * out**2
+    assert thrust.sum() == pytest.approx(v.mass_kg * v.gravity_m_s2 / (np.cos(phi) * np.cos(theta)),
+                                         rel=1e-9)
+    pa, pb = (np.array(v.rotors[i].position_m) for i in (a, b))
+    d = (pb - pa) / np.linalg.norm(pb - pa)
+    e = np.array([d[1], -d[0], 0.0])
+    torque = sum(np.cross([*v.rotors[i].position_m, 0.0], [0.0, 0.0, thrust[i]]) for i in (a, b))
+    want = (e @ v.inertia_matrix @ e) * (cfg.kp_att * -(e[0] * phi + e[1] * theta)
+                                         - cfg.kd_att * (e[0] * p + e[1] * q))
+    assert torque @ e == pytest.approx(want, rel=1e-9)

@@ -589,6 +589,10 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
                 loss_avg = ds[DS_SEVERITY]
             loss_avg += dt / PARTIAL_AVG_S * (ds[DS_EST + k - 1] - loss_avg)
             reweight(A, k, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
+        elif new_mode != mode and is_lost_mode(new_mode):
+            # The rotor is commanded off from here: its loss is no longer observable, and the
+            # estimator would read the spin-down. Keep the estimate the switch was made on.
+            loss_avg = ds[DS_EST + new_mode - 1]
         mode = new_mode
         if int(st[LS_N]) >= n_steps:
             st[LS_DONE] = 1.0
@@ -624,10 +628,10 @@ def core_finish(path, run, st, log, mt):
     mt[M_SWITCH_T] = ss[SS_SWITCH_T] if mode > MODE_NOMINAL else -1.0
     mt[M_MODE] = ss[SS_MODE]
     # The isolated rotor's lost fraction as last estimated: the re-weighting's average in a
-    # partial mode, else the estimator's value (frozen once the rotor is commanded off).
+    # partial mode, the estimate at the switch in a lost mode, else the estimator's value.
     k = int(ds[DS_MOTOR])
     if k > 0:
-        est = st[LS_LOSS_AVG] if mode > MODE_PARTIAL else ds[DS_EST + k - 1]
+        est = st[LS_LOSS_AVG] if mode > MODE_NOMINAL else ds[DS_EST + k - 1]
         mt[M_SEVERITY] = min(1.0, max(0.0, est))
     else:
         mt[M_SEVERITY] = -1.0

@@ -104,13 +104,6 @@ def pair_lever(vp, i, ex, ey):
 
 
 @jit_inline
-def pair_torque(vp, a, b, ex, ey, rotor):
-    """Torque [N m] of the pair (a, b) about its axis at rotor speeds `rotor` (Eq. 14)."""
-    return (pair_lever(vp, a, ex, ey) * vp[V_B + a] * rotor[a] * abs(rotor[a])
-            + pair_lever(vp, b, ex, ey) * vp[V_B + b] * rotor[b] * abs(rotor[b]))
-
-
-@jit_inline
 def allocate_pair(vp, lost, thrust, u_axis, omax, out):
     """Two rotors left (`lost` and its opposite off): speeds [rad/s] of the pair that give
     total thrust [N] and torque u_axis [N m] about the pair's axis; each clipped to omax."""
