@@ -32,11 +32,10 @@ DT = 1e-3
 
 @njit
 def _plant(x, vp, n):
-    k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
     om = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
     eff, wind = np.ones(N_ROTORS), np.zeros(3)
     for _ in range(n):
-        rk4_step(x, om, eff, wind, vp, DT, k1, k2, k3, k4, xt)
+        rk4_step(x, om, eff, wind, vp, DT)
     return x[0]
 
 

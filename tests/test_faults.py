@@ -162,3 +162,27 @@ def test_gusts_keep_the_dryden_intensity_and_correlation():
         a = np.exp(-wc[W_V] * dt / wc[W_L_U + i])
         assert np.std(g[:, i]) == pytest.approx(wc[W_SIG_U + i], rel=0.03)
         assert np.corrcoef(g[:-1, i], g[1:, i])[0, 1] == pytest.approx(a, abs=0.01)
+
+
+def test_gusts_start_from_their_stationary_distribution():
+    """wind_init draws each axis's first gust from N(0, sigma_i^2), sigma_i the axis's own
+    Dryden intensity (20,000 draws: the std of a std estimate is 0.5 %, 3 % is six of it)."""
+    from numba import njit
+
+    from quadftc.plant.disturbances import W_SIG_U, WindConfig, wind_init
+
+    wc = WindConfig(mean_speed_m_s=5.0, turbulence="severe", altitude_m=20.0).pack()
+    assert len({round(s, 9) for s in wc[W_SIG_U:W_SIG_U + 3]}) >= 2  # axes differ
+
+    @njit
+    def draws(wc, rng, n):
+        out, gust = np.zeros((n, 3)), np.zeros(3)
+        for k in range(n):
+            wind_init(wc, gust, rng)
+            out[k] = gust
+        return out
+
+    g = draws(wc, np.random.default_rng(5), 20_000)
+    for i in range(3):
+        assert np.mean(g[:, i]) == pytest.approx(0.0, abs=5 * wc[W_SIG_U + i] / np.sqrt(20_000))
+        assert np.std(g[:, i]) == pytest.approx(wc[W_SIG_U + i], rel=0.03)

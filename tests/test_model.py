@@ -107,8 +107,7 @@ def test_plant_equals_an_independent_newton_euler_model(vehicle):
         cmd = vehicle.hover_speeds * rng.uniform(0.5, 1.5, size=4)
         eff = rng.uniform(0.0, 1.0, size=4)
         wind = rng.normal(size=3) * 3
-        dx = np.zeros(NX)
-        plant_deriv(x, cmd, eff, wind, vp, dx)
+        dx = np.array(plant_deriv(x, cmd, eff, wind, vp))
         ref = newton_euler(x, cmd, eff, wind, vehicle)
         np.testing.assert_allclose(dx, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
 
@@ -135,9 +134,8 @@ def test_reaction_torque_conserves_body_plus_rotor_momentum():
         return R @ h
 
     h0 = momentum(x)
-    scratch = [np.zeros(NX) for _ in range(5)]
     for _ in range(2000):
-        rk4_step(x, cmd, np.ones(4), np.zeros(3), vp, 1e-4, *scratch)
+        rk4_step(x, cmd, np.ones(4), np.zeros(3), vp, 1e-4)
     assert abs(x[X_ROTOR] - 300.0) > 100  # the rotors really changed speed
     np.testing.assert_allclose(momentum(x), h0, rtol=1e-8, atol=1e-10)
     # Without the reaction torque the same manoeuvre does not conserve it.
@@ -148,7 +146,7 @@ def test_reaction_torque_conserves_body_plus_rotor_momentum():
     x2[X_RATE:X_RATE + 3] = (0.4, -0.3, 0.8)
     x2[X_ROTOR:] = (300.0, 500.0, 200.0, 800.0)
     for _ in range(2000):
-        rk4_step(x2, cmd, np.ones(4), np.zeros(3), vp_off, 1e-4, *scratch)
+        rk4_step(x2, cmd, np.ones(4), np.zeros(3), vp_off, 1e-4)
     assert np.linalg.norm(momentum(x2) - h0) > 1e-3 * np.linalg.norm(h0)
 
 
@@ -191,15 +189,13 @@ def hover_x(v: Vehicle):
 def test_hover_equilibrium(name):
     v = preset(name)
     x = hover_x(v)
-    dx = np.zeros(NX)
-    plant_deriv(x, v.hover_speeds.copy(), np.ones(4), np.zeros(3), v.pack(), dx)
+    dx = np.array(plant_deriv(x, v.hover_speeds.copy(), np.ones(4), np.zeros(3), v.pack()))
     assert np.max(np.abs(dx)) < 1e-12 * v.gravity_m_s2
 
 
 def step(x, cmd, vp, dt, eff=None):
     eff = np.ones(4) if eff is None else eff
-    scratch = [np.zeros(NX) for _ in range(5)]
-    rk4_step(x, cmd, eff, np.zeros(3), vp, dt, *scratch)
+    rk4_step(x, cmd, eff, np.zeros(3), vp, dt)
 
 
 def test_free_fall_is_a_parabola():
@@ -341,8 +337,7 @@ def test_complete_loss_removes_thrust_drag_and_momentum():
     x = hover_x(PAPER)
     x[X_RATE:X_RATE + 3] = (0.5, 0.3, 0.0)
     eff = np.array([0.0, 1.0, 1.0, 1.0])
-    dx = np.zeros(NX)
-    plant_deriv(x, np.full(4, w), eff, np.zeros(3), vp, dx)
+    dx = np.array(plant_deriv(x, np.full(4, w), eff, np.zeros(3), vp))
     b, d, l, Jtp = 1.83e-5, 5.2e-7, 0.17, 6.5e-5
     Ix, Iy, Iz = PAPER.inertia_kg_m2
     assert dx[5] == pytest.approx(3 * b * w * w / PAPER.mass_kg - PAPER.gravity_m_s2)

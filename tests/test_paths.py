@@ -221,3 +221,21 @@ def test_infeasible_paths_are_refused_naming_time_and_demand():
     with pytest.raises(InputError, match=thrust):
         check_feasible(hard, preset("x500").with_(tilt_max_deg=80.0), 50.0)
     check_feasible(PATH_NAMES["circle"], preset("crazyflie"), 50.0)  # the default is flyable
+
+
+@pytest.mark.parametrize("name", [n for n in PATH_NAMES if n != "paper"])  # paper: a formula
+def test_after_its_end_a_path_holds_its_last_point_at_rest(name):
+    """Past the table's last time the reference stays where the last piece ended (continuous
+    in position and yaw), with zero velocity, acceleration, jerk and yaw rate."""
+    from quadftc.paths import path_table
+    from quadftc.paths.evaluate import P_HEAD, P_NSEG, REF_YAW_RATE
+
+    path = load_path(name)
+    pa = path_table(path, 20.0)
+    t_end = pa[P_HEAD + int(pa[P_NSEG])]
+    before, *after = sample_path(path, 20.0, np.array([t_end - 1e-9, t_end, t_end + 7.5]))
+    for ref in after:
+        np.testing.assert_allclose(ref[REF_POS:REF_POS + 3], before[REF_POS:REF_POS + 3],
+                                   atol=1e-6)
+        assert ref[REF_YAW] == pytest.approx(before[REF_YAW], abs=1e-6)
+        assert not np.any(ref[REF_VEL:REF_JERK + 3]) and ref[REF_YAW_RATE] == 0.0

@@ -207,3 +207,35 @@ def test_sensor_noise_reaches_the_residuals():
         spreads.append(np.std(s["r1_rad"][s["t_s"] > 12.0]))
     assert spreads[0] < spreads[1] < spreads[2]
     assert spreads[2] / spreads[0] == pytest.approx(16.0, rel=0.25)  # linear in the noise
+
+
+def test_logged_series_and_metrics_tell_the_same_flight():
+    """Logged every tick, the series recomputes the metrics the loop accumulates: RMSE and
+    peak error before and after the fault, altitude loss, largest tilt (from the logged
+    thrust direction), yaw rate, and the time a healthy rotor is commanded at its limit
+    (motor 2 lost at 22 s in the report's setting: about 0.4 s at the limit)."""
+    from quadftc.simulation import LIMIT_TOL
+
+    scn = PHYSICAL_STUDY.with_(faults=Fault(2, 22.0), duration=24.0, log_every=1)
+    r = simulate(scn)
+    s, m = r.series, r.metrics
+    n = len(s["t_s"]) - 1  # the last row is the flight's end state, after the last tick
+    t = s["t_s"][:n]
+    err = np.sqrt(sum((s[f"{c}_m"][:n] - s[f"{c}_ref_m"][:n]) ** 2 for c in "xyz"))
+    pre, post = t < 22.0, t >= 22.0
+    assert m["rmse_pre_fault_m"] == pytest.approx(np.sqrt(np.mean(err[pre] ** 2)), rel=1e-9)
+    assert m["rmse_post_fault_m"] == pytest.approx(np.sqrt(np.mean(err[post] ** 2)), rel=1e-9)
+    assert m["max_error_pre_fault_m"] == pytest.approx(err[pre].max(), rel=1e-12)
+    assert m["max_error_post_fault_m"] == pytest.approx(err[post].max(), rel=1e-12)
+    deficit = s["z_ref_m"][:n] - s["z_m"][:n]
+    assert m["altitude_loss_m"] == pytest.approx(max(0.0, deficit[post].max()), rel=1e-12)
+    tilt = np.degrees(np.arccos(np.clip(s["thrust_dir_z"][:n].min(), -1.0, 1.0)))
+    assert m["max_tilt_deg"] == pytest.approx(tilt, rel=1e-9)
+    assert m["max_abs_yaw_rate_rad_s"] == pytest.approx(np.abs(s["r_rad_s"][:n]).max(),
+                                                        rel=1e-12)
+    omax = scn.plant.speed_max_rad_s
+    cmd = np.stack([s[f"cmd{i}_rad_s"][:n] for i in range(1, 5)])
+    eff = np.stack([s[f"eff{i}"][:n] for i in range(1, 5)])
+    limit = np.any((eff > 0.0) & (cmd >= omax * (1.0 - LIMIT_TOL)), axis=0)
+    assert 0.2 < m["time_at_motor_limit_s"] < 1.0
+    assert m["time_at_motor_limit_s"] == pytest.approx(limit[post].sum() * scn.dt, rel=1e-9)

@@ -56,8 +56,7 @@ def test_relaxed_hover_is_an_equilibrium_of_the_plant(name, lost):
     x = _state_at(eq)
     eff = np.ones(4)
     eff[lost - 1] = 0.0
-    dx = np.zeros(NX)
-    plant_deriv(x, x[X_ROTOR:].copy(), eff, np.zeros(3), v.pack(), dx)
+    dx = np.array(plant_deriv(x, x[X_ROTOR:].copy(), eff, np.zeros(3), v.pack()))
     scale = np.linalg.norm(eq.rates)
     assert np.abs(dx[10:13]).max() < 1e-5 * scale  # p', q', r' = 0 (solver tolerance 1e-6)
     assert abs(dx[5]) < 1e-5 * v.gravity_m_s2  # the vertical thrust carries the weight

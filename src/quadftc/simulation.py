@@ -488,7 +488,6 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     ref = np.zeros(N_REF)
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
-    k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
     wk = np.zeros(N_WORK)
     rotor_est = np.zeros(N_ROTORS)
     innov = np.zeros(3)
@@ -555,7 +554,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
 
         if windy:
             wind_step(wind_cfg, gust, dt, rng, wind)
-        rk4_step(x, omega_motor, eff, wind, plant, dt, k1, k2, k3, k4, xt)
+        rk4_step(x, omega_motor, eff, wind, plant, dt)
         airborne = ground_support(x, airborne)
         st[LS_N] = n + 1
         flown += 1

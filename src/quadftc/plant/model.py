@@ -231,32 +231,36 @@ def ground_support(x, airborne):
 
 
 @jit_inline
-def plant_deriv(x, omega_cmd, eff, wind, vp, dx):
-    """Time derivative of the true plant state, written into dx.
+def plant_deriv(x, omega_cmd, eff, wind, vp):
+    """Time derivative of the true plant state x, as an NX-tuple in the slots of x.
 
     omega_cmd: speed commands reaching the motors [rad/s]; eff: rotor effectiveness in
     [0, 1] (0 = rotor lost: no thrust, no drag torque, no rotor momentum); wind: air
-    velocity (earth frame) [m/s].
+    velocity (earth frame) [m/s]. x may be an array or an NX-tuple; returning values, not
+    writing an array, lets the compiler keep the integrator's stages in registers.
     """
     q0, q1, q2, q3 = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
     pr, qr, rr = x[X_RATE], x[X_RATE + 1], x[X_RATE + 2]
+    vx, vy, vz = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
     o = X_ROTOR
+    w0, w1, w2, w3 = x[o], x[o + 1], x[o + 2], x[o + 3]
+    e0, e1, e2, e3 = eff[0], eff[1], eff[2], eff[3]
     # Rotor thrust and drag from the signed squared speeds, sign-preserving so that a
     # reversed rotor pushes back; each weighted by what is left of the rotor.
-    u1, u2, u3, u4 = mix(vp, eff[0] * x[o] * abs(x[o]), eff[1] * x[o + 1] * abs(x[o + 1]),
-                         eff[2] * x[o + 2] * abs(x[o + 2]), eff[3] * x[o + 3] * abs(x[o + 3]))
-    om = net_rotor_speed(vp, eff[0] * x[o], eff[1] * x[o + 1], eff[2] * x[o + 2],
-                         eff[3] * x[o + 3])  # Eq. (9), momentum of what is left
-    for i in range(N_ROTORS):
-        dx[o + i] = motor_rate(x[o + i], omega_cmd[i], vp)  # Eq. (15)
-    u4 += reaction_torque(vp, eff[0] * dx[o], eff[1] * dx[o + 1], eff[2] * dx[o + 2],
-                          eff[3] * dx[o + 3])
+    u1, u2, u3, u4 = mix(vp, e0 * w0 * abs(w0), e1 * w1 * abs(w1), e2 * w2 * abs(w2),
+                         e3 * w3 * abs(w3))
+    om = net_rotor_speed(vp, e0 * w0, e1 * w1, e2 * w2, e3 * w3)  # Eq. (9), what is left
+    d0 = motor_rate(w0, omega_cmd[0], vp)  # Eq. (15)
+    d1 = motor_rate(w1, omega_cmd[1], vp)
+    d2 = motor_rate(w2, omega_cmd[2], vp)
+    d3 = motor_rate(w3, omega_cmd[3], vp)
+    u4 += reaction_torque(vp, e0 * d0, e1 * d1, e2 * d2, e3 * d3)
 
     im = 1.0 / vp[V_M]
     # Drag per body axis on the velocity relative to the air, -R D R^T v_a, written with the
     # body axes e_y, e_z in earth axes: R D R^T = c_x I + (c_y - c_x) e_y e_y^T
     # + (c_z - c_x) e_z e_z^T (the columns of R are orthonormal).
-    ax, ay, az = wind[0] - x[X_VEL], wind[1] - x[X_VEL + 1], wind[2] - x[X_VEL + 2]
+    ax, ay, az = wind[0] - vx, wind[1] - vy, wind[2] - vz
     yx, yy, yz = 2 * (q1 * q2 - q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 + q0 * q1)
     zx, zy, zz = body_z(q0, q1, q2, q3)
     cx = vp[V_DRAG_T]
@@ -265,36 +269,37 @@ def plant_deriv(x, omega_cmd, eff, wind, vp, dx):
     fx = zx * u1 + cx * ax + dy * yx + dz * zx
     fy = zy * u1 + cx * ay + dy * yy + dz * zy
     fz = zz * u1 + cx * az + dy * yz + dz * zz
-    dx[X_POS] = x[X_VEL]
-    dx[X_POS + 1] = x[X_VEL + 1]
-    dx[X_POS + 2] = x[X_VEL + 2]
-    dx[X_VEL] = fx * im  # Eq. (10) applied to Eq. (8), earth frame
-    dx[X_VEL + 1] = fy * im
-    dx[X_VEL + 2] = fz * im - vp[V_G]
-    # Quaternion kinematics: q_dot = 0.5 q (x) (0, w).
-    dx[X_QUAT] = 0.5 * (-q1 * pr - q2 * qr - q3 * rr)
-    dx[X_QUAT + 1] = 0.5 * (q0 * pr + q2 * rr - q3 * qr)
-    dx[X_QUAT + 2] = 0.5 * (q0 * qr + q3 * pr - q1 * rr)
-    dx[X_QUAT + 3] = 0.5 * (q0 * rr + q1 * qr - q2 * pr)
-    dx[X_RATE], dx[X_RATE + 1], dx[X_RATE + 2] = rate_model(pr, qr, rr, u2, u3, u4, om, vp)
+    pd, qd, rd = rate_model(pr, qr, rr, u2, u3, u4, om, vp)
+    return (vx, vy, vz,
+            fx * im, fy * im, fz * im - vp[V_G],  # Eq. (10) applied to Eq. (8), earth frame
+            # Quaternion kinematics: q_dot = 0.5 q (x) (0, w).
+            0.5 * (-q1 * pr - q2 * qr - q3 * rr), 0.5 * (q0 * pr + q2 * rr - q3 * qr),
+            0.5 * (q0 * qr + q3 * pr - q1 * rr), 0.5 * (q0 * rr + q1 * qr - q2 * pr),
+            pd, qd, rd,
+            d0, d1, d2, d3)
 
 
 @jit_inline
-def rk4_step(x, omega_cmd, eff, wind, vp, dt, k1, k2, k3, k4, xt):
-    """One classical Runge-Kutta step of the plant in place (inputs and wind held over the
-    step); k1..k4, xt: (NX) scratch."""
-    plant_deriv(x, omega_cmd, eff, wind, vp, k1)
+def _stage(x, h, k):
+    """x + h k over the NX slots, as a tuple (an RK4 stage's state)."""
+    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3],
+            x[4] + h * k[4], x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7],
+            x[8] + h * k[8], x[9] + h * k[9], x[10] + h * k[10], x[11] + h * k[11],
+            x[12] + h * k[12], x[13] + h * k[13], x[14] + h * k[14], x[15] + h * k[15],
+            x[16] + h * k[16])
+
+
+@jit_inline
+def rk4_step(x, omega_cmd, eff, wind, vp, dt):
+    """One classical Runge-Kutta step of the plant state x (NX array) in place, inputs and
+    wind held over the step."""
+    k1 = plant_deriv(x, omega_cmd, eff, wind, vp)
+    k2 = plant_deriv(_stage(x, 0.5 * dt, k1), omega_cmd, eff, wind, vp)
+    k3 = plant_deriv(_stage(x, 0.5 * dt, k2), omega_cmd, eff, wind, vp)
+    k4 = plant_deriv(_stage(x, dt, k3), omega_cmd, eff, wind, vp)
+    h = dt / 6.0
     for i in range(NX):
-        xt[i] = x[i] + 0.5 * dt * k1[i]
-    plant_deriv(xt, omega_cmd, eff, wind, vp, k2)
-    for i in range(NX):
-        xt[i] = x[i] + 0.5 * dt * k2[i]
-    plant_deriv(xt, omega_cmd, eff, wind, vp, k3)
-    for i in range(NX):
-        xt[i] = x[i] + dt * k3[i]
-    plant_deriv(xt, omega_cmd, eff, wind, vp, k4)
-    for i in range(NX):
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        x[i] += h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     for i in range(X_ROTOR, X_ROTOR + N_ROTORS):
         if abs(x[i]) < REST_SPEED:
             x[i] = 0.0
