@@ -701,7 +701,12 @@ def run_campaign(spec: Spec, out: Path, scheduler: str | None = None,
 # ---------------------------------------------------------------- planning
 
 BYTES_PER_ROW = 2_000  # a flight's row in pandas, strings included (measured: 1.1-1.6 kB)
-CORE_S_PER_SIM_S = 4.6e-4  # [s] compute per simulated second on one core (make bench)
+# [s] compute per simulated second on one core: make bench, 2026-12-15, 50 runs of 50 s per
+# second in a batch on two cores (until then 4.6e-4, from before the loop's geometry as data).
+CORE_S_PER_SIM_S = 8.0e-4
+# [s] designing one vehicle's spin gain tables (four lost rotors, about 90 frozen LQR designs
+# each), paid once per process and vehicle: measured 2.75 s on `physical` and `x450`.
+SPIN_DESIGN_S = 2.75
 
 
 def available_memory() -> int:
@@ -722,6 +727,9 @@ def plan(spec: Spec, todo_flights: int) -> dict[str, float]:
     cores = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                 else os.cpu_count() or 1)
     seconds = todo_flights * spec.campaign.duration_s * CORE_S_PER_SIM_S / cores
+    if todo_flights:
+        seconds += SPIN_DESIGN_S * len({g.vehicle for g in spec.groups
+                                        if g.pair.controller == "spin"})
     path_bytes = max(path_table(load_path(p), spec.campaign.duration_s).nbytes
                      for p in spec.campaign.paths)
     chunk = spec.campaign.chunk_size * (path_bytes + 64_000)
