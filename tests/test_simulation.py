@@ -239,3 +239,63 @@ def test_logged_series_and_metrics_tell_the_same_flight():
     limit = np.any((eff > 0.0) & (cmd >= omax * (1.0 - LIMIT_TOL)), axis=0)
     assert 0.2 < m["time_at_motor_limit_s"] < 1.0
     assert m["time_at_motor_limit_s"] == pytest.approx(limit[post].sum() * scn.dt, rel=1e-9)
+
+
+def test_a_flight_ends_at_each_bound_on_each_axis_alone():
+    """Divergence is speed over MAX_SPEED, body rate over MAX_RATE or distance over MAX_DIST
+    along any one axis; ground contact below GROUND_Z; any non-finite slot is NaN. Just
+    inside every bound the flight goes on."""
+    from quadftc.metrics import CRASH_DIVERGED, CRASH_GROUND, CRASH_NAN
+    from quadftc.plant.model import NX, X_POS, X_QUAT, X_RATE, X_VEL
+    from quadftc.simulation import GROUND_Z, MAX_DIST, MAX_RATE, MAX_SPEED, _crash_code
+
+    def state(slot=None, value=0.0):
+        x = np.zeros(NX)
+        x[X_QUAT] = 1.0
+        x[X_POS + 2] = 1.0
+        if slot is not None:
+            x[slot] = value
+        return x
+
+    assert _crash_code(state()) == 0
+    for base, bound in ((X_VEL, MAX_SPEED), (X_RATE, MAX_RATE), (X_POS, MAX_DIST)):
+        for axis in range(3):
+            for sign in (1.0, -1.0) if base + axis != X_POS + 2 else (1.0,):  # -z: ground
+                assert _crash_code(state(base + axis, sign * bound * 1.001)) == CRASH_DIVERGED
+                assert _crash_code(state(base + axis, sign * bound * 0.999)) == 0
+    assert _crash_code(state(X_POS + 2, GROUND_Z * 1.01)) == CRASH_GROUND
+    assert _crash_code(state(X_POS + 2, GROUND_Z * 0.99)) == 0
+    for slot in range(NX):
+        assert _crash_code(state(slot, np.nan)) == CRASH_NAN
+        assert _crash_code(state(slot, np.inf)) == CRASH_NAN
+
+
+@pytest.mark.parametrize("scheme", ["aftc", "pid", "spin"])
+def test_logged_inputs_are_the_mixer_of_the_logged_commands(scheme):
+    """u1-u4 in the series are Eq. (14) applied to the rotor commands (both before and after
+    the switch to the scheme's lost-rotor mode) on every tick where no command is clipped;
+    after aftc's switch only u1-u3, the inputs its three rotors still serve."""
+    base = PHYSICAL_STUDY if scheme == "spin" else Scenario(scheme=scheme)
+    scn = base.with_(faults=Fault(3, 6.0), duration=8.0, log_every=1)
+    s = simulate(scn).series
+    v = scn.plant
+    cmd = np.stack([s[f"cmd{i}_rad_s"] for i in range(1, 5)])
+    u = np.stack([s["u1_N"], s["u2_Nm"], s["u3_Nm"], s["u4_Nm"]])
+    lost = s["mode"] > 0
+    assert set(s["mode"][lost]) == {3.0}
+    off = np.zeros_like(cmd, dtype=bool)  # rotors the lost mode commands off by design
+    off[2, lost] = True
+    if scheme != "aftc":  # the two-rotor modes switch the opposite rotor off too
+        off[v.opposite(3) - 1, lost] = True
+    inside = (cmd > v.speed_min_rad_s) & (cmd < v.speed_max_rad_s)
+    free = np.all(np.where(off, cmd == 0.0, inside), axis=0)
+    assert free[~lost].sum() > 100
+    # Both modes are checked, except aftc's: on the paper's vehicle its three-rotor allocation
+    # holds a rotor at 0 on nearly every tick (6 of 1,970 unclipped, measured).
+    assert free[lost].sum() > (0 if scheme == "aftc" else 100)
+    want = v.mixer @ (cmd * np.abs(cmd))
+    scale = np.abs(want).max(axis=1, keepdims=True)  # per input: N, then N m
+    close = np.abs(u - want) <= 1e-9 * scale
+    if scheme == "aftc":  # Eq. (33)-(35) give up yaw: u4 stays the MSSC's unmet demand
+        close[3, lost] = True
+    assert close[:, free].all()
