@@ -299,3 +299,12 @@ def test_logged_inputs_are_the_mixer_of_the_logged_commands(scheme):
     if scheme == "aftc":  # Eq. (33)-(35) give up yaw: u4 stays the MSSC's unmet demand
         close[3, lost] = True
     assert close[:, free].all()
+
+
+@pytest.mark.parametrize("name", ["paper", "physical", "x450"])
+def test_pid_of_ref8_tracks_the_paper_path_on_each_vehicle(name):
+    """The PID baseline (Fig. 4's controller) flies the paper's path healthy: RMSE 0.014-0.024 m
+    and peak error 0.064-0.067 m measured on these three vehicles (bounds: about 1.3x)."""
+    m = simulate(Scenario(plant=preset(name), scheme="pid", log_every=0)).metrics
+    assert not m["crashed"] and m["rmse_pre_fault_m"] < 0.032
+    assert m["max_error_pre_fault_m"] < 0.09
