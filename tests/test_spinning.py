@@ -263,3 +263,19 @@ def test_gyro_range_clips_sensed_rates():
     measure(x, SensorConfig(gyro_range_deg_s=2000.0).pack(), np.zeros((3, 3)), y,
             np.random.default_rng(0), np.zeros(3))
     assert y[E_R] == pytest.approx(np.deg2rad(2000.0))
+
+
+@pytest.mark.parametrize("motor", [1, 2, 3, 4])
+def test_recovery_boost_trades_peak_error_for_height(motor):
+    """The spin-up thrust boost (SpinConfig.boost: at least that fraction of the rotors' top
+    thrust while |(p, q)| > boost_rate in the first boost_time) after a loss at 22 s in the
+    report's setting: height lost 0.051-0.053 m with it, 0.082-0.088 m without; peak error
+    0.30-0.32 m with it, 0.26-0.28 m without (all four motors, measured 2026-12-15)."""
+    from quadftc._schema import replace
+
+    scn = PHYSICAL_STUDY.with_(faults=Fault(motor, 22.0), duration=26.0, log_every=0)
+    on = simulate(scn).metrics
+    off = simulate(scn.with_(spin=replace(scn.spin, boost=0.0))).metrics
+    assert not on["crashed"] and not off["crashed"]
+    assert on["altitude_loss_m"] < 0.06 < 0.075 < off["altitude_loss_m"]
+    assert off["max_error_post_fault_m"] < on["max_error_post_fault_m"]
