@@ -277,5 +277,6 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
     on = simulate(scn).metrics
     off = simulate(scn.with_(spin=replace(scn.spin, boost=0.0))).metrics
     assert not on["crashed"] and not off["crashed"]
-    assert on["altitude_loss_m"] < 0.06 < 0.075 < off["altitude_loss_m"]
+    assert on["altitude_loss_m"] < 0.06
+    assert off["altitude_loss_m"] > 0.075
     assert off["max_error_post_fault_m"] < on["max_error_post_fault_m"]
