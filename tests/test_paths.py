@@ -59,6 +59,21 @@ def test_paper_path_is_the_papers_formula():
     assert v[1, 2] == pytest.approx(0.1) and v[3, 1] == pytest.approx(2 * np.pi / 40 * np.cos(a[3]))
 
 
+def test_each_paths_derivatives_are_the_derivatives_of_its_position():
+    """Velocity, acceleration and jerk of every path (the paper's formula included) against
+    central differences of position, velocity and acceleration (h = 1e-4 s; the difference's
+    error is h^2/6 of the next derivative, below 1e-5 here), away from the pieces' joints."""
+    h = 1e-4
+    for path in PATH_NAMES.values():
+        ts = np.linspace(12.3, 47.9, 37)  # off the paper's 10 s corner and the tables' knots
+        p0, v0, a0, j0 = kin(path, ts, 50.0)
+        pp, vp, ap, _ = kin(path, ts + h, 50.0)
+        pm, vm, am, _ = kin(path, ts - h, 50.0)
+        np.testing.assert_allclose(v0, (pp - pm) / (2 * h), atol=1e-5)
+        np.testing.assert_allclose(a0, (vp - vm) / (2 * h), atol=1e-5)
+        np.testing.assert_allclose(j0, (ap - am) / (2 * h), atol=1e-4)
+
+
 def test_circle_equals_its_closed_form():
     c = CirclePath(radius_m=2.0, speed_m_s=2.0, height_m=1.5)
     ts = np.linspace(c.climb_s, 55.0, 4001)
