@@ -244,3 +244,25 @@ def test_pid_fail_safe_gives_the_pair_the_thrust_and_axis_torque_it_asks(lost):
     want = (e @ v.inertia_matrix @ e) * (cfg.kp_att * -(e[0] * phi + e[1] * theta)
                                          - cfg.kd_att * (e[0] * p + e[1] * q))
     assert torque @ e == pytest.approx(want, rel=1e-9)
+
+
+def test_pid_altitude_loop_uses_its_own_gains():
+    """PID of ref. [8], first tick, level and at rest, 0.2 m below the reference: the
+    collective is m (g + kp_z e + ki_z dt e) with the altitude gains (kp_z 4 != kp_xy 2),
+    and no horizontal error means no torque."""
+    from quadftc.control.pid import N_PID_STATE, PIDConfig, pid_control
+    from quadftc.paths.evaluate import N_REF, REF_POS
+
+    v = x_quad()
+    cfg = PIDConfig()
+    assert cfg.kp_z != cfg.kp_xy and cfg.ki_z != cfg.ki_xy
+    y, ref = np.zeros(12), np.zeros(N_REF)
+    y[4] = 0.8  # E_Z
+    ref[REF_POS + 2] = 1.0
+    out, u, dt = np.zeros(4), np.zeros(4), 1e-3
+    pid_control(y, ref, 0, v.pack(), cfg.pack(), np.zeros(N_PID_STATE), dt, np.zeros((3, 3)),
+                np.zeros((3, 3)), out, u)
+    e = 0.2
+    want = v.mass_kg * (v.gravity_m_s2 + cfg.kp_z * e + cfg.ki_z * dt * e)
+    assert u[0] == pytest.approx(want, rel=1e-12)
+    assert u[1:].tolist() == [0.0, 0.0, 0.0]
