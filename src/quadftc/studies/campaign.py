@@ -705,8 +705,9 @@ BYTES_PER_ROW = 2_000  # a flight's row in pandas, strings included (measured: 1
 # second in a batch on two cores (until then 4.6e-4, from before the loop's geometry as data).
 CORE_S_PER_SIM_S = 8.0e-4
 # [s] designing one vehicle's spin gain tables (four lost rotors, about 90 frozen LQR designs
-# each), paid once per process and vehicle: measured 2.75 s on `physical` and `x450`.
-SPIN_DESIGN_S = 2.75
+# each), paid once per process and vehicle: measured 0.28 s on `physical`, 1.24 s on `x450`
+# (2026-12-15, free machine); the slower one is used.
+SPIN_DESIGN_S = 1.25
 
 
 def available_memory() -> int:
