@@ -434,7 +434,7 @@ def _cmd_envelope(a: argparse.Namespace) -> int:
 
     _write_staged(out, write)
     best = ", ".join(f"motor {k}: {E.ms_text(env.largest_survived(k)[0])}"
-                     for k in sorted({r["motor"] for r in env.rows}))
+                     for k in env.motors)
     _say(f"quadftc envelope: largest switch delay survived at every fault time: {best} -> "
          f"{out / 'ENVELOPE.md'}")
     return 0

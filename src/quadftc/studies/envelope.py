@@ -48,6 +48,11 @@ class Envelope:
         """largest_survived(self.rows, motor)."""
         return largest_survived(self.rows, motor)
 
+    @property
+    def motors(self) -> list[int]:
+        """The motors (1-4) the rows cover, ascending."""
+        return sorted({r["motor"] for r in self.rows})
+
 
 def largest_survived(rows: list[dict], motor: int) -> tuple[float | None, float | None]:
     """(L_all, L_any) [s]: the largest switch delay up to which every flight of `motor`
@@ -140,7 +145,7 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
          f"(a flip alone is not). {len(rows)} flights.\n",
          "| Motor | Largest switch delay survived at every fault time | Largest survived at "
          "any | Survived (of flights) |", "|---|---|---|---|"]
-    for k in sorted({r["motor"] for r in rows}):
+    for k in env.motors:
         l_all, l_any = env.largest_survived(k)
         mine = [r for r in rows if r["motor"] == k]
         L.append(f"| {k} | {ms_text(l_all)} | {ms_text(l_any)} | "
@@ -182,7 +187,7 @@ def envelope_figure(env: Envelope):
     """One heat map per motor: fault time against switch delay [ms], green survived."""
     from .._figures import plt, styled
 
-    motors = sorted({r["motor"] for r in env.rows})
+    motors = env.motors
     times = sorted({r["fault_time_s"] for r in env.rows})
     delays = sorted({r["switch_delay_s"] for r in env.rows})
     half = 500.0 * (delays[1] - delays[0]) if len(delays) > 1 else 12.5  # half a cell [ms]
