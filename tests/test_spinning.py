@@ -280,3 +280,46 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
     assert on["altitude_loss_m"] < 0.06
     assert off["altitude_loss_m"] > 0.075
     assert off["max_error_post_fault_m"] < on["max_error_post_fault_m"]
+
+
+def _spin_command(v, cfg, lost, e, ez=0.0):
+    """Rotor commands [rad/s] on the first tick of spin_control at the relaxed hover (its
+    attitude and rates, at rest), with a position error e [m] along (0.8, 0.6, 0) in the
+    earth frame and ez [m] along z."""
+    from quadftc.control.spinning import N_SPIN_STATE, pack_spin, spin_control
+    from quadftc.paths.evaluate import N_REF, REF_POS
+    from quadftc.plant.sensors import true_euler_state
+
+    eq = recovery_plan(v, lost, cfg).steady
+    y = np.zeros(12)
+    true_euler_state(_state_at(eq), np.zeros((3, 3)), y)
+    ref = np.zeros(N_REF)
+    ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2] = 0.8 * e, 0.6 * e, ez
+    out = np.zeros(4)
+    spin_control(y, ref, lost, np.array(eq.speeds), v.pack(), pack_spin(v, cfg),
+                 np.zeros(N_SPIN_STATE), 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), out)
+    return out
+
+
+@pytest.mark.parametrize("tilt", [0.01, 0.03])
+def test_commanded_thrust_tilt_is_limited_at_tilt_max(tilt):
+    """The position loop asks for f = m (kp e + g e_z) (at rest, first tick: no path
+    derivatives, the integrator outside its band); past tan(tilt_max) m g of horizontal force
+    the direction is held at tilt_max. So a 10 m error commands what the error
+    e* = g tan(tilt_max) / kp (exactly at the limit) commands, and e*/2 commands less.
+    (Small limits: the attitude loop is stiff, and with tilt errors of a few degrees on the
+    first tick the rotor commands stay inside their range, which the check needs.)"""
+    cfg = SpinConfig(tilt_max=tilt)
+    e_star = PHYSICAL.gravity_m_s2 * np.tan(tilt) / cfg.kp
+    far = _spin_command(PHYSICAL, cfg, 1, 10.0)
+    at = _spin_command(PHYSICAL, cfg, 1, e_star)
+    half = _spin_command(PHYSICAL, cfg, 1, e_star / 2)
+    working = [r - 1 for r in recovery_plan(PHYSICAL, 1, cfg).steady.rotors]
+    assert 0.0 < at[working].min() and at.max() < PHYSICAL.speed_max_rad_s  # not clipped
+    assert far == pytest.approx(at, rel=1e-9)
+    assert np.abs(half - at).max() > 1.0  # rad/s: below the limit the error still counts
+    # The limit is a share of the vertical force: with more climb asked (fz up 10 %), the
+    # same 10 m error tilts as far and thrusts 10 % more.
+    up = _spin_command(PHYSICAL, cfg, 1, 10.0, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
+    at_up = _spin_command(PHYSICAL, cfg, 1, 1.1 * e_star, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
+    assert up == pytest.approx(at_up, rel=1e-9)
