@@ -266,3 +266,35 @@ def test_pid_altitude_loop_uses_its_own_gains():
     want = v.mass_kg * (v.gravity_m_s2 + cfg.kp_z * e + cfg.ki_z * dt * e)
     assert u[0] == pytest.approx(want, rel=1e-12)
     assert u[1:].tolist() == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("mode,sq", [(0, 1.0), (1, 1.0), (2, -1.0), (3, 1.0), (4, -1.0)])
+def test_rate_action_is_eq8s_rate_rows_inverted_and_allocated_by_the_mode(mode, sq):
+    """The environments' rate action (collective [N], body rates [rad/s]): torque
+    I k (w_d - w) + w x I w, written with numpy here on an X vehicle with products of
+    inertia; nominal (mode 0): the rotor speeds give back all four inputs through Eq. (14);
+    rotor k lost (mode k): rotor k is off and the three left give (u1, u2, u3). sq, the
+    sign of the pitch rates, is the one for which rotor k's opposite is not cut at 0."""
+    from quadftc.control.allocation import allocation_tables as loop_tables
+    from quadftc.plant.model import inputs_of
+    from quadftc.simulation import rate_loop
+
+    v = x_quad(products_of_inertia_kg_m2=(4e-4, -3e-4, 5e-4))
+    vp = v.pack()
+    w, wd, gain = np.array([0.3, -0.2 * sq, 0.5]), np.array([0.1, 0.25 * sq, 0.4]), 7.0
+    y = np.zeros(12)
+    y[7], y[9], y[11] = w  # E_P, E_Q, E_R
+    action = np.array([v.mass_kg * v.gravity_m_s2, *wd])
+    u, out = np.zeros(4), np.zeros(4)
+    rate_loop(y, action, vp, gain, loop_tables(vp), mode, u, out)
+    inertia = v.inertia_matrix
+    want = inertia @ (gain * (wd - w)) + np.cross(w, inertia @ w)
+    assert u[0] == action[0] and u[1:] == pytest.approx(want, rel=1e-12)
+    on = out[np.arange(4) != mode - 1]
+    assert 0.0 < on.min() and on.max() < v.speed_max_rad_s  # nothing clipped
+    got = np.array(inputs_of(*out, vp)[:4])
+    if mode == 0:
+        assert got == pytest.approx(u, rel=1e-9)
+    else:
+        assert out[mode - 1] == 0.0
+        assert got[:3] == pytest.approx(u[:3], rel=1e-9)
