@@ -8,6 +8,7 @@ gym = pytest.importorskip("gymnasium", reason="the 'gym' extra (gymnasium) is no
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
+import quadftc  # noqa: E402
 import quadftc.envs  # noqa: E402,F401 - registers the ids
 from quadftc import Fault, simulate  # noqa: E402
 from quadftc.cli import main  # noqa: E402
@@ -150,3 +151,25 @@ def test_animate_writes_a_gif_and_refuses_bad_input(tmp_path, capsys):
         assert main(args) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
         assert not (tmp_path / "x.gif").exists() and not (tmp_path / "x.avi").exists()
+
+
+def test_single_run_batch_env_and_vector_env_share_one_compiled_loop():
+    """A single flight, a batch, an env and a vector env call the same compiled
+    core_advance with the same argument types: one specialisation, not one per caller (each
+    is a ~75 s compile from a cold cache; a read-only path table or a literal source
+    argument made four)."""
+    from quadftc import simulate_batch
+    from quadftc.envs import FaultVectorEnv
+    from quadftc.simulation import core_advance, core_finish, run_core
+
+    scn = quadftc.Scenario(duration=0.05, log_every=1)
+    simulate(scn)
+    simulate_batch([scn.with_(seed=s) for s in range(2)])
+    env = gym.make("quadftc/HoverFault-v0")
+    env.reset(seed=1)
+    env.step(env.action_space.sample())
+    venv = FaultVectorEnv(num_envs=2)
+    venv.reset(seed=1)
+    venv.step(venv.action_space.sample())
+    assert len(core_advance.signatures) == 1
+    assert len(run_core.signatures) == 1 and len(core_finish.signatures) == 1

@@ -308,3 +308,37 @@ def test_pid_of_ref8_tracks_the_paper_path_on_each_vehicle(name):
     m = simulate(Scenario(plant=preset(name), scheme="pid", log_every=0)).metrics
     assert not m["crashed"] and m["rmse_pre_fault_m"] < 0.032
     assert m["max_error_pre_fault_m"] < 0.09
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_builtin_policy_in_a_partial_mode_gives_the_derated_rotor_its_nominal_thrust(k):
+    """policy_control (the environments' BuiltinPolicy) in mode 'motor k partly lost' with a
+    lost fraction s: rotor k's command is raised so that (1 - s) Omega_k^2 is the nominal
+    Omega_k^2, the others keep theirs; s is taken within [0, 0.9] (MAX_REWEIGHT_LOSS)."""
+    from quadftc.control.mssc import N_MSSC_STATE
+    from quadftc.control.pid import N_PID_STATE
+    from quadftc.control.spinning import N_SPIN_STATE
+    from quadftc.control.supervision import MODE_NOMINAL, MODE_PARTIAL
+    from quadftc.paths.evaluate import N_REF, REF_POS
+    from quadftc.simulation import MAX_REWEIGHT_LOSS, policy_control
+
+    scn = PHYSICAL_STUDY.with_(faults=())
+    pk = scn.pack()
+    y, ref = np.zeros(12), np.zeros(N_REF)
+    y[4], ref[REF_POS + 2] = 0.98, 1.0  # E_Z: 2 cm low, so u1 is above hover
+    rotor = scn.vehicle.hover_speeds
+
+    def command(mode, s):
+        out = np.zeros(4)
+        policy_control(y, ref, mode, rotor, s, pk.model, pk.mssc, pk.pid, pk.spin, 0,
+                       np.zeros(N_MSSC_STATE), np.zeros(N_PID_STATE), np.zeros(N_SPIN_STATE),
+                       scn.dt, out)
+        return out
+
+    nominal = command(MODE_NOMINAL, 0.0)
+    assert 0.0 < nominal.min() and nominal.max() < scn.vehicle.speed_max_rad_s
+    others = np.arange(4) != k - 1
+    for s, used in [(0.3, 0.3), (0.95, MAX_REWEIGHT_LOSS), (-0.1, 0.0)]:
+        got = command(MODE_PARTIAL + k, s)
+        assert got[others] == pytest.approx(nominal[others], rel=1e-12)
+        assert (1.0 - used) * got[k - 1] ** 2 == pytest.approx(nominal[k - 1] ** 2, rel=1e-12)

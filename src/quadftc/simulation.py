@@ -276,7 +276,9 @@ class Scenario:
             self.plant.pack(), model.pack(), pack_faults(self.faults), self.sensors.pack(),
             self.observer.pack(), self.detector.pack(), self.mssc.pack(), self.pid.pack(),
             pack_spin(model, self.spin) if self.scheme == "spin" else np.zeros(N_SPIN),
-            self.wind.pack(), sup, run, path_table(self.path, self.duration),
+            # a writable copy: the core's array types are then the same for a single run, a
+            # batch and an env (a read-only array is another type, another ~75 s compile)
+            self.wind.pack(), sup, run, path_table(self.path, self.duration).copy(),
         )
 
 
@@ -645,8 +647,10 @@ def run_core(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cf
     st = np.zeros(N_CORE)
     core_init(plant, model, fault, sens, obs, run, wind_cfg, rng, st, mt)
     n_steps = int(round(run[R_DURATION] / run[R_DT]))
+    # np.int64: a bare constant would be typed Literal[int](0), a second compile of
+    # core_advance beside the envs' int64 source
     core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, wind_cfg, sup,
-                 run, path, rng, st, n_steps, SOURCE_BUILTIN, np.zeros(4), log, mt)
+                 run, path, rng, st, n_steps, np.int64(SOURCE_BUILTIN), np.zeros(4), log, mt)
     return core_finish(path, run, st, log, mt)
 
 
