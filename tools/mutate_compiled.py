@@ -31,10 +31,10 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES = ("plant/model.py", "plant/faults.py", "plant/sensors.py", "plant/disturbances.py",
            "fdi/observer.py", "fdi/detection.py", "control/mssc.py", "control/allocation.py",
            "control/spinning.py", "control/supervision.py", "control/pid.py", "metrics.py",
-           "simulation.py", "paths/evaluate.py")
+           "simulation.py", "paths/evaluate.py", "envs/core.py")
 TESTS = ("tests/test_model.py", "tests/test_faults.py", "tests/test_metrics.py",
          "tests/test_detection.py", "tests/test_simulation.py", "tests/test_spinning.py",
-         "tests/test_vehicle.py", "tests/test_paths.py")
+         "tests/test_vehicle.py", "tests/test_paths.py", "tests/test_envs.py")
 SWAP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
         ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
         ast.Eq: ast.NotEq, ast.NotEq: ast.Eq, ast.And: ast.Or, ast.Or: ast.And}
