@@ -342,3 +342,36 @@ def test_builtin_policy_in_a_partial_mode_gives_the_derated_rotor_its_nominal_th
         got = command(MODE_PARTIAL + k, s)
         assert got[others] == pytest.approx(nominal[others], rel=1e-12)
         assert (1.0 - used) * got[k - 1] ** 2 == pytest.approx(nominal[k - 1] ** 2, rel=1e-12)
+
+
+def test_tracking_forms_desired_angle_rates_are_the_derivative_of_eq29_along_the_path():
+    """MSSC tracking form: with the feedback part zero (first tick), the derivative it gives
+    Eq. (29)'s desired angles is d/dt of asin(-ux), asin(uy / cos theta_d) with
+    (ux, uy) = -(R^T a)_xy / g, the body turning at w (R' = R [w]x) and the path's
+    acceleration a + j t; checked against central differences of that formula, with a yaw
+    rate so that every term of w x R^T a counts."""
+    from scipy.linalg import expm
+
+    from quadftc.control.mssc import N_MSSC_STATE, N_WORK, W_X1D_DOT, _desired_angle_rates
+    from quadftc.paths.evaluate import N_REF, REF_ACC, REF_JERK
+
+    g = 9.81
+    w, a, j = np.array([0.4, -0.3, 0.8]), np.array([1.2, -0.7, 0.3]), np.array([0.5, 0.9, -0.4])
+    skew = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    R0 = expm(np.array([[0.0, -0.3, 0.2], [0.3, 0.0, -0.1], [-0.2, 0.1, 0.0]]))
+
+    def angles(t):
+        b = (R0 @ expm(skew * t)).T @ (a + j * t)
+        ux, uy = -b[0] / g, -b[1] / g
+        th = np.arcsin(-ux)
+        return np.array([np.arcsin(uy / np.cos(th)), th]), ux, uy
+
+    h = 1e-5
+    want = (angles(h)[0] - angles(-h)[0]) / (2 * h)
+    (_, th), ux, uy = angles(0.0)
+    y, ref, wk = np.zeros(12), np.zeros(N_REF), np.zeros(N_WORK)
+    y[7], y[9], y[11] = w  # E_P, E_Q, E_R
+    ref[REF_ACC:REF_ACC + 3], ref[REF_JERK:REF_JERK + 3] = a, j
+    _desired_angle_rates(y, ref, R0, wk, np.zeros(N_MSSC_STATE), ux, uy, th, 0.05, 1e-3,
+                         True, g)
+    assert wk[W_X1D_DOT + 3:W_X1D_DOT + 5] == pytest.approx(want, rel=1e-7)
