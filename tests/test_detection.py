@@ -101,6 +101,20 @@ def test_persistence_needs_consecutive_samples():
     assert ds[DS_DETECTED] == 1 and ds[DS_TIME] == 5.0 and ds[DS_MOTOR] == 1
 
 
+@pytest.mark.parametrize("r1,r2", [(-0.02, 0.0), (0.02, 0.0), (0.0, -0.03), (0.0, 0.03)])
+def test_a_residual_at_the_threshold_is_a_fault(r1, r2):
+    """Sec. 3.1: no fault while -sigma_phi < r1 < sigma_phi and -sigma_theta < r2 <
+    sigma_theta, a fault otherwise; so just inside +-sigma (either side, either residual)
+    nothing counts, and exactly at it one sample does (persistence 1)."""
+    dc = DetectorConfig(0.02, 0.03, 1).pack()
+    vp = PAPER.pack()
+    ds = np.zeros(N_DET_STATE)
+    detector_step(ds, 0.999 * r1, 0.999 * r2, np.zeros(4), 1.0, dc, vp)
+    assert ds[DS_DETECTED] == 0
+    detector_step(ds, r1, r2, np.zeros(4), 2.0, dc, vp)
+    assert ds[DS_DETECTED] == 1 and ds[DS_TIME] == 2.0
+
+
 def test_loss_estimate_recovers_a_constructed_loss():
     """A fraction s of rotor k's thrust T_k lost adds -s T_k tau_k to the torque: the estimator
     reads s back from the angular-acceleration innovation I^-1 (-s T_k tau_k)."""

@@ -216,7 +216,7 @@ def detector_step(ds, r1, r2, rotor, t, dc, vp):
             rate_detector_step(ds, rotor, t, dc, vp)
         return
     sp, st = dc[D_SIGMA_PHI], dc[D_SIGMA_THETA]
-    outside = not (-sp <= r1 <= sp and -st <= r2 <= st)
+    outside = not (-sp < r1 < sp and -st < r2 < st)  # Sec. 3.1: no fault strictly inside
     if ds[DS_DETECTED] < 0.5:
         if outside:
             ds[DS_COUNT] += 1.0
