@@ -115,6 +115,29 @@ def test_a_residual_at_the_threshold_is_a_fault(r1, r2):
     assert ds[DS_DETECTED] == 1 and ds[DS_TIME] == 2.0
 
 
+@pytest.mark.parametrize("name", ["paper", "x500", "crazyflie"])
+def test_lost_fraction_reads_back_a_constructed_three_axis_residual(name):
+    """The rate detector's fit: a residual -s T g_k (rotor k's full signature g_k = row of
+    V_SIG, yaw included) gives back s and a cosine of 1 for rotor k; with the yaw part
+    dropped (nz = 0) the roll-pitch part alone still gives s. Against rotor k's neighbour the
+    cosine is below 1."""
+    from quadftc.fdi.detection import lost_fraction
+
+    v = preset(name)
+    vp = v.pack()
+    for k in range(4):
+        g = vp[V_SIG + 3 * k:V_SIG + 3 * k + 3]
+        assert abs(g[2]) > 1e-3 * np.linalg.norm(g)  # the yaw part counts
+        thrust, s = 0.37, 0.62
+        n = -s * thrust * g
+        got, fit = lost_fraction(vp, k, n[0], n[1], n[2], thrust)
+        assert got == pytest.approx(s, rel=1e-12) and fit == pytest.approx(1.0, rel=1e-12)
+        got2, _ = lost_fraction(vp, k, n[0], n[1], 0.0, thrust)
+        assert got2 == pytest.approx(s, rel=1e-12)
+        _, other = lost_fraction(vp, (k + 1) % 4, n[0], n[1], n[2], thrust)
+        assert other < 0.999
+
+
 def test_loss_estimate_recovers_a_constructed_loss():
     """A fraction s of rotor k's thrust T_k lost adds -s T_k tau_k to the torque: the estimator
     reads s back from the angular-acceleration innovation I^-1 (-s T_k tau_k)."""
