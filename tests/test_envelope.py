@@ -207,5 +207,7 @@ def test_envelope_says_when_flights_are_lost_before_any_detection():
 
     env = run_envelope(PHYSICAL, CirclePath(height_m=10.0), [0.0], [22.0], motors=(1,))
     assert not env.rows[0]["survived"] and env.rows[0]["detection_delay_s"] is None
-    assert "**1 of 1 flights were lost with their fault never detected**" in markdown(env)
+    assert ("**1 of 1 flights were lost with their fault never detected**, most likely "
+            "before it (the healthy vehicle cannot fly this path in this setting): their cells "
+            "say nothing about latency.\n") in markdown(env)
     assert "never detected" not in markdown(hand_envelope())
