@@ -349,3 +349,25 @@ def test_detector_threshold_flags_must_match_the_detector(tmp_path, capsys, args
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "threshold" in err[0]
     assert not out.exists()
+
+
+def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
+    """The derived comments: thrust-to-weight, and per motor the relaxed hover of
+    docs/spinning-flight.md - `physical` spins at 25.0 rad/s on the pair left, x450 at 31.0 on
+    three rotors, the x500 needs 99 % of its top speed (beyond the 90 % headroom), the
+    Crazyflie spins at 41.5 rad/s, beyond a +-2000 deg/s gyro's 31.4 rad/s limit."""
+    expect = {
+        "physical": ("thrust-to-weight 3.68;", "motor 1 lost: rotors 2, 4 left, steady spin 25.0",
+                     False),
+        "x450": ("thrust-to-weight 6.69;", "motor 1 lost: rotors 3, 4, 2 left, steady spin 31.0",
+                 False),
+        "x500": ("thrust-to-weight 1.74;", "fastest rotor at 99 % of its top speed", True),
+        "crazyflie": ("thrust-to-weight 2.25;", "steady spin 41.5 rad/s", True),
+    }
+    for name, (tw, plan, beyond) in expect.items():
+        assert main(["vehicle", name]) == 0
+        out = capsys.readouterr().out
+        assert parse_vehicle(out) == preset(name)
+        derived = [ln for ln in out.splitlines() if ln.startswith("#   motor")]
+        assert len(derived) == 4 and tw in out and plan in out
+        assert all(("beyond the limits" in ln) == beyond for ln in derived)

@@ -398,9 +398,18 @@ def _cmd_paper(a: argparse.Namespace) -> int:
 
 
 def _cmd_vehicle(a: argparse.Namespace) -> int:
+    from .control.spinning import recovery_lines
     from .plant.vehicle import load_vehicle
 
-    _say(load_vehicle(a.name).to_toml().rstrip("\n"))
+    v = load_vehicle(a.name)
+    weight = v.mass_kg * v.gravity_m_s2
+    speeds = ", ".join(f"{s:.0f}" for s in v.hover_speeds)
+    lines = [v.to_toml().rstrip("\n"), "",
+             f"# Derived (comments, not read back): thrust-to-weight "
+             f"{v.max_thrust_n / weight:.2f}; hover speeds {speeds} rad/s.",
+             "# After a complete loss, the spinning controller's relaxed hover "
+             "(docs/spinning-flight.md):"]
+    _say("\n".join(lines + [f"#   {line}" for line in recovery_lines(v)]))
     return 0
 
 

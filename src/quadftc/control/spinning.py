@@ -594,6 +594,29 @@ def _cap_unactuated(v: Vehicle, lost: int, plan: RecoveryPlan, rs: np.ndarray,
             K[i, 0, 2:4] -= (ke - np.sign(ke) * k_tilt) * eu
 
 
+def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
+    """One line per motor: the steady relaxed hover the spinning controller would fly after
+    that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
+    top speed), whether it is within cfg's limits, or why there is none."""
+    cfg = cfg or SpinConfig()
+    out = []
+    for k in range(1, N_ROTORS + 1):
+        try:
+            plan = recovery_plan(v, k, cfg)
+        except ValueError as e:
+            out.append(f"motor {k} lost: {e}")
+            continue
+        eq = plan.steady
+        rotors = ", ".join(str(r) for r in eq.rotors)
+        verdict = "" if plan.feasible else (
+            f"; beyond the limits (body rate {cfg.spin_limit:.1f} rad/s, "
+            f"{100 * HEADROOM:.0f} % of top speed)")
+        out.append(f"motor {k} lost: rotors {rotors} left, steady spin {abs(eq.spin):.1f} "
+                   f"rad/s (body rate {eq.body_rate:.1f}), fastest rotor at "
+                   f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}")
+    return out
+
+
 # ---------------------------------------------------------------------- packed tables
 # Header: gains; then one block per lost rotor: grid start and step, the input basis
 # (4 x N_IN), and per grid point a row of G_* values.
