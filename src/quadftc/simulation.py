@@ -276,9 +276,7 @@ class Scenario:
             self.plant.pack(), model.pack(), pack_faults(self.faults), self.sensors.pack(),
             self.observer.pack(), self.detector.pack(), self.mssc.pack(), self.pid.pack(),
             pack_spin(model, self.spin) if self.scheme == "spin" else np.zeros(N_SPIN),
-            # a writable copy: the core's array types are then the same for a single run, a
-            # batch and an env (a read-only array is another type, another ~75 s compile)
-            self.wind.pack(), sup, run, path_table(self.path, self.duration).copy(),
+            self.wind.pack(), sup, run, path_table(self.path, self.duration),
         )
 
 

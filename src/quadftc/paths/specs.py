@@ -324,6 +324,12 @@ PathSpec = PaperPath | HoverPath | CirclePath | Figure8Path | LinePath | Waypoin
 
 
 @lru_cache(maxsize=128)
+def _path_table(path: PathSpec, duration: float) -> np.ndarray:
+    return path.table(duration)  # read-only: shared by every caller
+
+
 def path_table(path: PathSpec, duration: float) -> np.ndarray:
-    """The packed table of a path for a flight of `duration` [s] (cached)."""
-    return path.table(duration)
+    """The packed table of a path for a flight of `duration` [s]: a writable copy of the
+    cached one, as Vehicle.pack and pack_spin give (the compiled core then sees one array
+    type, and compiles once)."""
+    return _path_table(path, duration).copy()
