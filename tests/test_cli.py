@@ -361,8 +361,11 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
                      False),
         "x450": ("thrust-to-weight 6.69;", "motor 1 lost: rotors 3, 4, 2 left, steady spin 31.0",
                  False),
-        "x500": ("thrust-to-weight 1.74;", "fastest rotor at 99 % of its top speed", True),
-        "crazyflie": ("thrust-to-weight 2.25;", "steady spin 41.5 rad/s", True),
+        "x500": ("thrust-to-weight 1.74;", "fastest rotor at 99 % of its top speed; beyond the "
+                 "limits (rotor above 90 % of top speed)", True),
+        "crazyflie": ("thrust-to-weight 2.25;", "steady spin 41.5 rad/s (body rate 47.3), fastest "
+                      "rotor at 96 % of its top speed; beyond the limits (body rate above 31.4 "
+                      "rad/s, rotor above 90 % of top speed)", True),
     }
     for name, (tw, plan, beyond) in expect.items():
         assert main(["vehicle", name]) == 0

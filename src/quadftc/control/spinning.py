@@ -357,6 +357,12 @@ class RecoveryPlan:
         return self.steady.rho
 
 
+def _limit_ratios(eq: RelaxedHover, cfg: SpinConfig) -> tuple[float, float]:
+    """(body rate / spin limit, fastest rotor's share of its top speed / HEADROOM): > 1
+    misses that limit."""
+    return eq.body_rate / cfg.spin_limit, (1.0 / eq.thrust_margin) / HEADROOM
+
+
 def _miss(eq: RelaxedHover, cfg: SpinConfig) -> float:
     """How far a steady spin is from the limits: > 1 misses the spin limit or the headroom;
     a rotor beyond its maximum speed (no hover at all) counts beyond any spin (1e6 +)."""
@@ -364,7 +370,7 @@ def _miss(eq: RelaxedHover, cfg: SpinConfig) -> float:
         return np.inf
     if eq.thrust_margin < 1.0:
         return 1e6 / eq.thrust_margin
-    return max(eq.body_rate / cfg.spin_limit, (1.0 / eq.thrust_margin) / HEADROOM)
+    return max(_limit_ratios(eq, cfg))
 
 
 @lru_cache(maxsize=256)
@@ -608,9 +614,10 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
             continue
         eq = plan.steady
         rotors = ", ".join(str(r) for r in eq.rotors)
-        verdict = "" if plan.feasible else (
-            f"; beyond the limits (body rate {cfg.spin_limit:.1f} rad/s, "
-            f"{100 * HEADROOM:.0f} % of top speed)")
+        spin_ratio, speed_ratio = _limit_ratios(eq, cfg)
+        missed = ([f"body rate above {cfg.spin_limit:.1f} rad/s"] if spin_ratio > 1.0 else []) + (
+            [f"rotor above {100 * HEADROOM:.0f} % of top speed"] if speed_ratio > 1.0 else [])
+        verdict = "" if plan.feasible else f"; beyond the limits ({', '.join(missed)})"
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {abs(eq.spin):.1f} "
                    f"rad/s (body rate {eq.body_rate:.1f}), fastest rotor at "
                    f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}")
