@@ -17,7 +17,7 @@ from numba import prange
 from numba.typed import List
 from pydantic import Field, field_validator
 
-from ._jit import jit, jit_inline, jit_parallel
+from ._jit import borrowed, jit, jit_inline, jit_parallel, keep_alive
 from ._schema import MAX_DT_S, MAX_DURATION_S, MAX_SEED, MIN_DT_S, bounds, frozen, replace
 from .control.allocation import (
     TABLE_NOMINAL,
@@ -467,6 +467,20 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     thrust [N] and body rates [rad/s] through rate_loop). Everything after the command -
     motors, faults, plant, sensors, observer, detector, supervisor, metrics - is the same.
     """
+    # Borrowed views (quadftc._jit): the caller owns the arguments and `owned` the tick's work
+    # arrays, kept alive to the end; no reference is counted inside the loop.
+    plant, model, fault, sens, obs, det = (borrowed(plant), borrowed(model), borrowed(fault),
+                                           borrowed(sens), borrowed(obs), borrowed(det))
+    mssc_c, pid_c, spin_c, wind_cfg, sup = (borrowed(mssc_c), borrowed(pid_c), borrowed(spin_c),
+                                            borrowed(wind_cfg), borrowed(sup))
+    run, path, st, action, log, mt = (borrowed(run), borrowed(path), borrowed(st),
+                                      borrowed(action), borrowed(log), borrowed(mt))
+    owned = (np.zeros(N_REF), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(N_WORK),
+             np.zeros(N_ROTORS), np.zeros(3), np.zeros(3), np.zeros(N_ROTORS),
+             np.zeros(N_ROTORS), allocation_tables(model))
+    ref, R, W, wk = borrowed(owned[0]), borrowed(owned[1]), borrowed(owned[2]), borrowed(owned[3])
+    rotor_est, innov, model_acc = borrowed(owned[4]), borrowed(owned[5]), borrowed(owned[6])
+    omega_raw, omega_motor, A = borrowed(owned[7]), borrowed(owned[8]), borrowed(owned[9])
     dt, duration = run[R_DT], run[R_DURATION]
     n_steps = int(round(duration / dt))
     log_every = int(run[R_LOG_EVERY])
@@ -485,16 +499,6 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     omega_cmd = st[C_CMD:C_CMD + N_ROTORS]
     eff = st[C_EFF:C_EFF + N_ROTORS]
     u = st[C_U:C_U + 4]
-    ref = np.zeros(N_REF)
-    R = np.zeros((3, 3))
-    W = np.zeros((3, 3))
-    wk = np.zeros(N_WORK)
-    rotor_est = np.zeros(N_ROTORS)
-    innov = np.zeros(3)
-    model_acc = np.zeros(3)
-    omega_raw = np.zeros(N_ROTORS)
-    omega_motor = np.zeros(N_ROTORS)
-    A = allocation_tables(model)
     fault_t = run[R_FAULT_T]
     has_fault = fault_t >= 0.0
     scheme = int(sup[U_SCHEME])
@@ -601,6 +605,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     st[LS_AIRBORNE] = 1.0 if airborne else 0.0
     st[LS_R1], st[LS_R2] = r1, r2
     st[LS_LOGGED] = n_logged
+    keep_alive(owned)  # the arrays behind the borrowed work views live to here
     return flown
 
 
