@@ -2,8 +2,9 @@
 alone, in its own compiled loop, on the state of a healthy AFTC flight at 5 s.
 
 Run: python benchmarks/bench_components.py. Prints ms per 50,000 ticks (one 50 s flight at
-1 kHz) for each component and the whole loop; nothing here is a test. The parts add up to
-more than the loop (each alone loses the loop's shared loads); the shares are what counts.
+1 kHz) for each component and the whole loop; nothing here is a test. Each part runs on
+borrowed views as the loop does; the parts add up to a little more than the loop (each alone
+loses the loop's shared loads); the shares are what counts.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from numba import njit
 
 import quadftc.simulation as S
 from quadftc import Scenario, simulate
+from quadftc._jit import borrowed
 from quadftc.control.allocation import allocate, allocation_tables
 from quadftc.control.mssc import N_WORK, mssc_control
 from quadftc.fdi.detection import detector_step, estimate_loss, filter_innovation
@@ -30,18 +32,19 @@ TICKS = 50_000
 DT = 1e-3
 
 
+# Each component in its own loop, on borrowed views (quadftc._jit.borrowed) of arrays the
+# caller owns, as in the loop: no reference counting per tick.
 @njit
-def _plant(x, vp, n):
-    om = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
-    eff, wind = np.ones(N_ROTORS), np.zeros(3)
+def _plant(x, om, eff, wind, vp, n):
+    x, om, eff, wind, vp = borrowed(x), borrowed(om), borrowed(eff), borrowed(wind), borrowed(vp)
     for _ in range(n):
         rk4_step(x, om, eff, wind, vp, DT)
     return x[0]
 
 
 @njit
-def _sensors(x, sc, y, rng, n):
-    R, bias = np.zeros((3, 3)), np.zeros(3)
+def _sensors(x, sc, R, y, rng, bias, n):
+    x, sc, R, y, bias = borrowed(x), borrowed(sc), borrowed(R), borrowed(y), borrowed(bias)
     for _ in range(n):
         measure(x, sc, R, y, rng, bias)
     return y[0]
@@ -49,14 +52,17 @@ def _sensors(x, sc, y, rng, n):
 
 @njit
 def _observer(ost, y, om, vp, oc, n):
+    ost, y, om, vp, oc = borrowed(ost), borrowed(y), borrowed(om), borrowed(vp), borrowed(oc)
     for _ in range(n):
         observer_step(ost, y, om, vp, oc, DT)
     return ost[0]
 
 
 @njit
-def _detector(ds, ost, rotor, vp, dc, n):
-    innov, macc = np.zeros(3), np.zeros(3)
+def _detector(ds, ost, rotor, vp, dc, innov, macc, n):
+    ds, ost, rotor, vp, dc = borrowed(ds), borrowed(ost), borrowed(rotor), borrowed(vp), \
+        borrowed(dc)
+    innov, macc = borrowed(innov), borrowed(macc)
     for i in range(n):
         for k in range(3):
             innov[k] = ost[OS_INNOV + k]
@@ -68,8 +74,8 @@ def _detector(ds, ost, rotor, vp, dc, n):
 
 
 @njit
-def _reference(pa, n):
-    ref, s = np.zeros(N_REF), 0.0
+def _reference(pa, ref, n):
+    pa, ref, s = borrowed(pa), borrowed(ref), 0.0
     for i in range(n):
         reference(pa, i * DT, ref)
         s += ref[0]
@@ -77,12 +83,10 @@ def _reference(pa, n):
 
 
 @njit
-def _controller(y, rotor, vp, cc, cs, pa, n):
-    ref = np.zeros(N_REF)
-    R, W, wk, u, om = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(N_WORK), np.zeros(4), \
-        np.zeros(N_ROTORS)
-    A = allocation_tables(vp)
-    reference(pa, 5.0, ref)
+def _controller(y, rotor, vp, cc, cs, ref, R, W, wk, u, om, A, n):
+    y, rotor, vp, cc, cs = borrowed(y), borrowed(rotor), borrowed(vp), borrowed(cc), borrowed(cs)
+    ref, R, W, wk, u, om, A = borrowed(ref), borrowed(R), borrowed(W), borrowed(wk), \
+        borrowed(u), borrowed(om), borrowed(A)
     for _ in range(n):
         mssc_control(y, ref, rotor, vp, cc, cs, DT, R, W, wk, u)
         allocate(A, 0, u, vp, om)
@@ -91,6 +95,7 @@ def _controller(y, rotor, vp, cc, cs, pa, n):
 
 @njit
 def _metrics(mt, n):
+    mt = borrowed(mt)
     for i in range(n):
         metrics_update(mt, i * DT, DT, 0.01, 0.0, 0.0, 1.0, 22.0, True, False, 50.0)
     return mt[0]
@@ -121,15 +126,23 @@ def main() -> None:
     ds = st[S.C_DS:S.C_SS]
     cs = st[S.C_CS:S.C_PS]
     rotor = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
+    ref = np.zeros(N_REF)
+    reference(p.path, 5.0, ref)
+    z3 = np.zeros(3)
     parts = {
-        "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), p.plant, TICKS),
-        "controller (MSSC + allocation)": _ms(_controller, y.copy(), rotor, p.model, p.mssc,
-                                              cs.copy(), p.path, TICKS),
+        "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), rotor.copy(), np.ones(N_ROTORS),
+                                          z3.copy(), p.plant, TICKS),
+        "controller (MSSC + allocation)": _ms(
+            _controller, y.copy(), rotor, p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)),
+            np.zeros((3, 3)), np.zeros(N_WORK), np.zeros(4), np.zeros(N_ROTORS),
+            allocation_tables(p.model), TICKS),
         "observer": _ms(_observer, ost.copy(), y.copy(), rotor, p.model, p.observer, TICKS),
         "detector (estimate, filter, test)": _ms(_detector, ds.copy(), ost.copy(), rotor,
-                                                 p.model, p.detector, TICKS),
-        "reference (paper path)": _ms(_reference, p.path, TICKS),
-        "sensors": _ms(_sensors, x.copy(), p.sensors, y.copy(), scn.rng(), TICKS),
+                                                 p.model, p.detector, z3.copy(), z3.copy(),
+                                                 TICKS),
+        "reference (paper path)": _ms(_reference, p.path, np.zeros(N_REF), TICKS),
+        "sensors": _ms(_sensors, x.copy(), p.sensors, np.zeros((3, 3)), y.copy(), scn.rng(),
+                       z3.copy(), TICKS),
         "metrics": _ms(_metrics, mt.copy(), TICKS),
     }
     simulate(scn)

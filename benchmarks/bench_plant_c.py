@@ -21,6 +21,7 @@ from numba import njit
 
 import quadftc.plant.vehicle as V
 from quadftc import preset
+from quadftc._jit import borrowed
 from quadftc.plant.model import NX, REST_SPEED, X_POS, X_QUAT, X_RATE, X_ROTOR, X_VEL, rk4_step
 
 STEPS, REPEATS, DT = 50_000, 15, 1e-3
@@ -29,8 +30,9 @@ SLOTS = ("V_M", "V_G", "V_JR", "V_KM_UP", "V_KM_DOWN", "V_GYRO", "V_REACT", "V_I
 
 
 @njit
-def _fly(x, cmd, vp, n):
-    eff, wind = np.ones(4), np.zeros(3)
+def _fly(x, cmd, eff, wind, vp, n):
+    # borrowed views, as in the loop (quadftc._jit): no reference counting per step
+    x, cmd, eff, wind, vp = borrowed(x), borrowed(cmd), borrowed(eff), borrowed(wind), borrowed(vp)
     for _ in range(n):
         rk4_step(x, cmd, eff, wind, vp, DT)
 
@@ -54,12 +56,12 @@ def main() -> int:
     cc = shutil.which("cc") or shutil.which("gcc")
     print(f"plant RK4, {STEPS:,} steps of {DT * 1e3:g} ms, vehicle {name}, best of {REPEATS}")
     x = x0.copy()
-    _fly(x, cmd.copy(), vp, 10)  # compile
+    _fly(x, cmd.copy(), np.ones(4), np.zeros(3), vp, 10)  # compile
     best = np.inf
     for _ in range(REPEATS):
         x = x0.copy()
         t0 = time.perf_counter()
-        _fly(x, cmd.copy(), vp, STEPS)
+        _fly(x, cmd.copy(), np.ones(4), np.zeros(3), vp, STEPS)
         best = min(best, time.perf_counter() - t0)
     print(f"  numba (quadftc.plant.model.rk4_step)  {best * 1e3:7.2f} ms")
     if cc is None:
