@@ -355,7 +355,8 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
     """The derived comments: thrust-to-weight, and per motor the relaxed hover of
     docs/spinning-flight.md - `physical` spins at 25.0 rad/s on the pair left, x450 at 31.0 on
     three rotors, the x500 needs 99 % of its top speed (beyond the 90 % headroom), the
-    Crazyflie spins at 41.5 rad/s, beyond a +-2000 deg/s gyro's 31.4 rad/s limit."""
+    Crazyflie spins at 41.5 rad/s, beyond a +-2000 deg/s gyro's 31.4 rad/s limit; a loss tips
+    the Crazyflie 2.4 times as fast as `physical`."""
     expect = {
         "physical": ("thrust-to-weight 3.68;", "motor 1 lost: rotors 2, 4 left, steady spin 25.0",
                      False),
@@ -367,6 +368,10 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
                       "rotor at 96 % of its top speed; beyond the limits (body rate above 31.4 "
                       "rad/s, rotor above 90 % of top speed)", True),
     }
+    tips = {"physical": "90 rad/s^2 until a switch (26 deg and 9.0 rad/s",
+            "x450": "62 rad/s^2 until a switch (18 deg and 6.2 rad/s",
+            "x500": "56 rad/s^2 until a switch (16 deg and 5.6 rad/s",
+            "crazyflie": "215 rad/s^2 until a switch (62 deg and 21.5 rad/s"}
     for name, (tw, plan, beyond) in expect.items():
         assert main(["vehicle", name]) == 0
         out = capsys.readouterr().out
@@ -374,3 +379,5 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
         derived = [ln for ln in out.splitlines() if ln.startswith("#   motor")]
         assert len(derived) == 4 and tw in out and plan in out
         assert all(("beyond the limits" in ln) == beyond for ln in derived)
+        # the tip before a switch (Vehicle.loss_tilt_acceleration), the same for every motor
+        assert all(ln.endswith(f"tips at {tips[name]} after 100 ms)") for ln in derived)

@@ -41,7 +41,7 @@ def test_borrowed_view_aliases_the_array_with_its_shape_and_strides():
 
 def _run_child(code: str, env: dict[str, str]) -> dict:
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env={**os.environ, **env}, timeout=600)
+                       env={**os.environ, **env}, timeout=600, check=False)
     assert p.returncode == 0, p.stderr[-2000:]
     return json.loads(p.stdout.strip().splitlines()[-1])
 

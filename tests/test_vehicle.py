@@ -298,3 +298,29 @@ def test_rate_action_is_eq8s_rate_rows_inverted_and_allocated_by_the_mode(mode, 
     else:
         assert out[mode - 1] == 0.0
         assert got[:3] == pytest.approx(u[:3], rel=1e-9)
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_loss_tilt_acceleration_is_what_the_plant_does_in_its_first_instant(name):
+    """Vehicle.loss_tilt_acceleration (the mixer-free torque-per-thrust rows) against the
+    plant's derivative (Eq. 14's mixer, full inertia) at the hover with one rotor gone; on
+    an asymmetric vehicle the motors differ, and so must the numbers."""
+    from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv
+
+    vehicles = [preset(name), x_quad(rotors=(
+        Rotor((0.20, -0.15), "ccw"), Rotor((-0.10, 0.15), "ccw"), Rotor((0.20, 0.15), "cw"),
+        Rotor((-0.10, -0.15), "cw")), products_of_inertia_kg_m2=(2e-4, 0.0, 0.0))]
+    for v in vehicles:
+        vp = v.pack()
+        x = np.zeros(NX)
+        x[X_QUAT] = 1.0
+        x[X_ROTOR:X_ROTOR + 4] = v.hover_speeds
+        got = []
+        for k in range(1, 5):
+            eff = np.ones(4)
+            eff[k - 1] = 0.0
+            d = plant_deriv(x, v.hover_speeds.copy(), eff, np.zeros(3), vp)
+            got.append(math.hypot(d[X_RATE], d[X_RATE + 1]))
+            assert v.loss_tilt_acceleration(k) == pytest.approx(got[-1], rel=1e-12, abs=1e-9)
+        assert min(got) > 10.0  # a real tip, not a zero that agrees with a zero
+    assert len({round(a, 6) for a in got}) > 1  # the asymmetric vehicle's motors differ

@@ -600,10 +600,14 @@ def _cap_unactuated(v: Vehicle, lost: int, plan: RecoveryPlan, rs: np.ndarray,
             K[i, 0, 2:4] -= (ke - np.sign(ke) * k_tilt) * eu
 
 
+TIP_LATENCY_S = 0.1  # the latency recovery_lines reports the tip-over for [s]
+
+
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
     """One line per motor: the steady relaxed hover the spinning controller would fly after
     that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
-    top speed), whether it is within cfg's limits, or why there is none."""
+    top speed), whether it is within cfg's limits, or why there is none; and how fast the
+    loss tips the vehicle before a switch (Vehicle.loss_tilt_acceleration)."""
     cfg = cfg or SpinConfig()
     out = []
     for k in range(1, N_ROTORS + 1):
@@ -618,9 +622,13 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
         missed = ([f"body rate above {cfg.spin_limit:.1f} rad/s"] if spin_ratio > 1.0 else []) + (
             [f"rotor above {100 * HEADROOM:.0f} % of top speed"] if speed_ratio > 1.0 else [])
         verdict = "" if plan.feasible else f"; beyond the limits ({', '.join(missed)})"
+        acc = v.loss_tilt_acceleration(k)
+        tilt = np.degrees(acc * TIP_LATENCY_S ** 2 / 2)
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {abs(eq.spin):.1f} "
                    f"rad/s (body rate {eq.body_rate:.1f}), fastest rotor at "
-                   f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}")
+                   f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}; tips at "
+                   f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
+                   f"deg and {acc * TIP_LATENCY_S:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
     return out
 
 

@@ -241,6 +241,14 @@ class Vehicle:
         kappa = self.drag_coefficients / self.thrust_coefficients
         return np.column_stack([pos[:, 1], -pos[:, 0], -sense * kappa])
 
+    def loss_tilt_acceleration(self, k: int) -> float:
+        """Roll-pitch angular acceleration [rad/s^2] when rotor k (1-4) stops in the hover,
+        before anything reacts: |(I^-1 tau)_xy|, tau the torque its hover thrust balanced.
+        Held for a latency L it leaves a rate of about a L and a tilt of a L^2 / 2."""
+        thrust = self.thrust_coefficients[k - 1] * self.hover_squared_speeds[k - 1]
+        acc = np.linalg.solve(self.inertia_matrix, thrust * self.torque_per_thrust()[k - 1])
+        return float(np.hypot(acc[0], acc[1]))
+
     def pack(self) -> np.ndarray:
         """The flat float64 array the compiled core reads (slots V_*); cached per vehicle."""
         return _packed(self).copy()
