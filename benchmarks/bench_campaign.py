@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 from distributed import LocalCluster
-from quadftc.campaign import parse_spec, run_campaign
+
+from quadftc.studies.campaign import parse_spec, run_campaign
 
 SPEC = """
 [campaign]

@@ -381,3 +381,20 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
         assert all(("beyond the limits" in ln) == beyond for ln in derived)
         # the tip before a switch (Vehicle.loss_tilt_acceleration), the same for every motor
         assert all(ln.endswith(f"tips at {tips[name]} after 100 ms)") for ln in derived)
+
+
+@pytest.mark.parametrize("bench", sorted(p.name for p in
+                                         (Path(__file__).parents[1] / "benchmarks").glob("*.py")))
+def test_every_benchmark_imports_what_exists(bench):
+    """A benchmark is not run in CI; importing it in a fresh interpreter (its main() is not
+    called) catches a name it uses that the package no longer has (bench_campaign read
+    quadftc.campaign after it moved to quadftc.studies)."""
+    path = Path(__file__).parents[1] / "benchmarks" / bench
+    code = ("import importlib.util, sys\n"
+            f"spec = importlib.util.spec_from_file_location('bench', {str(path)!r})\n"
+            "mod = importlib.util.module_from_spec(spec)\n"
+            "spec.loader.exec_module(mod)\n"
+            "sys.exit(0 if callable(mod.main) else 3)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, check=False)
+    assert p.returncode == 0, p.stderr[-1500:]
