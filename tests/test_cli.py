@@ -152,11 +152,12 @@ def test_switch_delay_flag_delays_the_switch(tmp_path):
     assert scn["switch_delay"] == 0.02
     assert m0["switch_time_s"] == pytest.approx(m0["detection_time_s"], abs=1e-9)
     assert m["switch_time_s"] - m["detection_time_s"] == pytest.approx(0.02, abs=1e-9)
-    # A larger transient: the vehicle tilts further and loses more height (measured, 0 / 20 /
-    # 30 / 50 / 75 ms: tilt 41 / 50 / 56 / 66 / 78 deg, height 0.041 / 0.048 / 0.053 / 0.27 m /
-    # lost; the peak position error is not monotone: 0.45 / 0.35 / 0.28 / 0.50 m).
-    assert m["max_tilt_deg"] > m0["max_tilt_deg"] + 5.0
-    assert m["altitude_loss_m"] > m0["altitude_loss_m"] + 0.004
+    # A larger transient: the vehicle tilts further and leaves the path by more (measured, 0 /
+    # 20 / 30 / 50 ms: tilt 33 / 50 / 56 / 66 deg, RMSE after 0.085 / 0.19 / 0.17 / 0.22 m,
+    # peak error 0.23 / 0.35 / 0.28 / 0.50 m; height 0.055 / 0.048 / 0.053 / 0.27 m, not
+    # monotone: at 0 ms the uncapped LQR flies, docs/spinning-flight.md section 2).
+    assert m["max_tilt_deg"] > m0["max_tilt_deg"] + 10.0
+    assert m["rmse_post_fault_m"] > 1.5 * m0["rmse_post_fault_m"]
 
 
 def test_deriv_tau_and_boundary_flags_hold_the_mssc_in_noise(tmp_path):

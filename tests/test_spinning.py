@@ -323,3 +323,72 @@ def test_commanded_thrust_tilt_is_limited_at_tilt_max(tilt):
     up = _spin_command(PHYSICAL, cfg, 1, 10.0, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     at_up = _spin_command(PHYSICAL, cfg, 1, 1.1 * e_star, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     assert up == pytest.approx(at_up, rel=1e-9)
+
+
+def test_what_the_cap_removed_is_packed_with_the_pairs_authority():
+    """_gain_tables' dK is the LQR minus the capped table: nonzero only below r* (two
+    rotors, input 0's gains on the rates and tilts); the differential authority of a pair
+    at m g / 2 each is min(m g / 2, top - m g / 2) / (m g / sqrt 2): 0.594 on `physical`."""
+    from quadftc.control.spinning import _gain_tables, differential_authority
+
+    rs, points, K, dK = _gain_tables(PHYSICAL, 1, SpinConfig())
+    assert np.array_equal(K, gain_table(PHYSICAL, 1, SpinConfig())[2])
+    below = np.array([0.0 <= r / uncontrollable_spin(PHYSICAL, 1) < 1.0 for r in rs])
+    assert np.abs(dK[~below]).max() == 0.0 and np.abs(dK[below, 0, :4]).max() > 0.1
+    assert np.abs(dK[:, 1]).max() == 0.0 and np.abs(dK[:, :, 4:]).max() == 0.0
+    mg = PHYSICAL.mass_kg * PHYSICAL.gravity_m_s2
+    top = PHYSICAL.thrust_coefficient * PHYSICAL.speed_max_rad_s ** 2
+    lim = min(mg / 2, top - mg / 2) / (mg / np.sqrt(2))
+    assert lim == pytest.approx(0.594, abs=1e-3)
+    for d in points:
+        if d.m == 1:
+            assert differential_authority(PHYSICAL, 1, d) == pytest.approx(lim, rel=1e-12)
+    assert not _gain_tables(preset("x450"), 1, SpinConfig())[3].any()  # no cap: three rotors
+
+
+@pytest.mark.parametrize("scale, lqr", [(0.5, 1.0), (2.0, 0.0)])
+def test_switch_with_little_rate_lifts_the_cap(scale, lqr):
+    """The latch of spin_control's first tick: the uncapped LQR flies if what the cap
+    removed, times the unactuated rate at the switch, stays within the pair's differential
+    authority at every spin of the table; `scale` times that rate limit (from the Python
+    tables) on q at the relaxed hover, the unactuated rate with rotor 1 lost on '+'."""
+    from quadftc.control.spinning import (
+        N_SPIN_STATE,
+        SS_LQR,
+        _gain_tables,
+        differential_authority,
+        pack_spin,
+        spin_control,
+    )
+    from quadftc.paths.evaluate import N_REF
+    from quadftc.plant.model import E_Q
+    from quadftc.plant.sensors import true_euler_state
+
+    cfg = SpinConfig()
+    rs, points, K, dK = _gain_tables(PHYSICAL, 1, cfg)
+    limit = min(differential_authority(PHYSICAL, 1, d) / abs(dK[i, 0, 1])
+                for i, d in enumerate(points) if dK[i, 0, 1] != 0.0)
+    eq = recovery_plan(PHYSICAL, 1, cfg).steady
+    y = np.zeros(12)
+    true_euler_state(_state_at(eq), np.zeros((3, 3)), y)
+    y[E_Q] += scale * limit
+    st = np.zeros(N_SPIN_STATE)
+    spin_control(y, np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(),
+                 pack_spin(PHYSICAL, cfg), st, 1e-3, np.zeros((3, 3)), np.zeros((3, 3)),
+                 np.zeros(4))
+    assert 0.2 < limit < 2.0  # rad/s: between an instant switch's and a 25 ms one's
+    assert st[SS_LQR] == lqr
+
+
+def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
+    """The envelope's setting on `physical` (rate detector), motor 1 lost at 22 s, 10 s flown
+    after: switched at once, the uncapped design's post-fault RMSE (0.047 m; the capped table
+    gave 0.10-0.12 m to every flight of this setting, measured 2026-12-15); 50 ms late, the
+    capped flight (0.119 m, 0.27 m of height lost)."""
+    from quadftc.paths import PaperPath
+    from quadftc.studies.envelope import envelope_scenarios
+
+    now, late = simulate_batch(envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0],
+                                                  [1]))
+    assert now.metrics["rmse_post_fault_m"] < 0.06
+    assert not late.metrics["crashed"] and late.metrics["rmse_post_fault_m"] > 0.08

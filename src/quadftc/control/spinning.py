@@ -527,7 +527,15 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
     """The design points and LQR gains K (N_GRID, N_IN, N_Z) on the spin grid (rs, ascending
     in |r| along the spin's direction) for the loss of rotor `lost`. Where no gain exists
     (near the uncontrollable spin) or it explodes next to it, or the quasi-equilibrium
-    has no solution, the nearest good point's design is held."""
+    has no solution, the nearest good point's design is held. Below r* the two-rotor gains
+    are capped (`_cap_unactuated`)."""
+    rs, points, K, _ = _gain_tables(v, lost, cfg)
+    return rs, points, K
+
+
+def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
+        np.ndarray, list[DesignPoint], np.ndarray, np.ndarray]:
+    """gain_table's (rs, points, K) and what the cap removed, K_lqr - K (same shape)."""
     plan = recovery_plan(v, lost, cfg)
     rs = spin_grid(plan)
     points: list[DesignPoint | None] = []
@@ -559,8 +567,24 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
         j = i if ok[i] else int(good[np.argmin(np.abs(good - i))])
         K[i] = K[j]
         points.append(chosen[j])
+    lqr = K.copy()
     _cap_unactuated(v, lost, plan, rs, points, K)
-    return rs, points, K  # type: ignore[return-value]
+    return rs, points, K, lqr - K  # type: ignore[return-value]
+
+
+def differential_authority(v: Vehicle, lost: int, d: DesignPoint) -> float:
+    """The largest pair difference |du| [m g] (input 0) that keeps every working rotor of
+    design d (rotor `lost` gone) inside [0, its top thrust] at the collective m g: how far
+    the linear design holds before an input saturates."""
+    mg = v.mass_kg * v.gravity_m_s2
+    basis = input_basis(v, lost)
+    top = v.thrust_coefficients * v.speed_max_rad_s ** 2
+    lim = np.inf
+    for i in range(N_ROTORS):
+        if d.dist[i] > 1e-9 and abs(basis[i, 0]) > 0.0:
+            f0 = d.dist[i] * mg
+            lim = min(lim, min(f0, top[i] - f0) / (mg * abs(basis[i, 0])))
+    return float(lim)
 
 
 def _unactuated(d: DesignPoint) -> tuple[np.ndarray, np.ndarray]:
@@ -638,7 +662,9 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME = range(7)
 S_BLOCKS = 7
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
-N_ROW = G_K + N_IN * N_Z
+G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
+G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
+N_ROW = G_DU_LIM + 1
 B_R0, B_STEP, B_BASIS = 0, 1, 2
 B_ROWS = B_BASIS + N_ROTORS * N_IN
 N_BLOCK = B_ROWS + N_GRID * N_ROW
@@ -651,7 +677,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     for lost in range(1, N_ROTORS + 1):
-        rs, points, K = gain_table(model, lost, cfg)
+        rs, points, K, dK = _gain_tables(model, lost, cfg)
         base = S_BLOCKS + (lost - 1) * N_BLOCK
         out[base + B_R0] = rs[0]
         out[base + B_STEP] = rs[1] - rs[0]
@@ -663,7 +689,9 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
             out[row + G_T1:row + G_T1 + 3] = d.t1
             out[row + G_T2:row + G_T2 + 3] = d.t2
             out[row + G_DIST:row + G_DIST + N_ROTORS] = d.dist
-            out[row + G_K:row + N_ROW] = K[i].ravel()
+            out[row + G_K:row + G_DK] = K[i].ravel()
+            out[row + G_DK:row + G_DU_LIM] = dK[i, 0, :4]
+            out[row + G_DU_LIM] = differential_authority(model, lost, d)
     out.flags.writeable = False
     return out
 
@@ -675,7 +703,8 @@ def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
 
 # Controller state slots (its own array).
 SS_INIT, SS_PD, SS_INT, SS_PDD, SS_AGE = 0, 1, 4, 7, 10
-N_SPIN_STATE = 11
+SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (latched)
+N_SPIN_STATE = 12
 
 
 @jit_inline
@@ -777,6 +806,21 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             du1 if k == 4 else du2
         c1 -= _interp(sc, row0, row1, wgt, G_K + k) * zk
         c2 -= _interp(sc, row0, row1, wgt, G_K + N_Z + k) * zk
+    # The cap below r* is for a switch after rate has built up. If at the switch what the cap
+    # removed would add no more than the pair's differential authority to the command, at
+    # any spin of the table (the spin-up crosses them all), the uncapped LQR flies instead,
+    # to the end of the recovery: its linear design holds unsaturated.
+    if first:
+        st[SS_LQR] = 1.0
+        for i in range(N_GRID):
+            row = base + B_ROWS + i * N_ROW
+            add = sc[row + G_DK] * z0 + sc[row + G_DK + 1] * z1
+            if abs(add) > sc[row + G_DU_LIM]:
+                st[SS_LQR] = 0.0
+    if st[SS_LQR] > 0.5:
+        c1 -= (_interp(sc, row0, row1, wgt, G_DK) * z0 + _interp(sc, row0, row1, wgt, G_DK + 1) * z1
+               + _interp(sc, row0, row1, wgt, G_DK + 2) * e1
+               + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
 
     # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
     omax = vp[V_OMAX]
