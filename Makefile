@@ -46,8 +46,9 @@ SEED ?= 1
 mutation-compiled: $(STAMP)
 	$(BIN)/python tools/mutate_compiled.py --sample $(SAMPLE) --seed $(SEED)
 
-# numba caches compiled functions next to the sources; after editing a numeric
-# module, drop them (a cached caller does not notice a changed callee).
+# numba caches compiled functions next to the sources. Each cache is stamped with a digest
+# of every module the compiled core is built from (quadftc._jit.core_stamp), so an edit
+# recompiles by itself; this only frees the disk.
 clean-cache:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 

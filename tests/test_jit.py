@@ -91,3 +91,35 @@ def test_work_arrays_behind_borrowed_views_live_through_the_loop():
                                  "GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"})
     assert plain["metrics"]["detected"] is True and plain["metrics"]["crashed"] is False
     assert other == plain
+
+
+def test_the_cache_stamp_covers_every_module_the_core_is_built_from(tmp_path):
+    """numba stamps a cache with its function's own file; the package's locators stamp every
+    cached function with core_stamp(), so an edited callee or packed layout elsewhere
+    recompiles the loop instead of running stale code against it."""
+    import shutil
+    from pathlib import Path
+
+    import quadftc
+    import quadftc.simulation as S
+    from quadftc import _jit
+
+    names = {p.relative_to(_jit._ROOT).as_posix() for p in _jit.core_sources()}
+    assert {"simulation.py", "control/spinning.py", "plant/vehicle.py", "plant/model.py",
+            "paths/specs.py", "fdi/detection.py"} <= names  # vehicle.py: V_* slots, no jit
+    assert not names & {"cli.py", "plots.py", "animation.py", "studies/paper.py"}
+    loc = S.core_advance._cache._impl.locator
+    assert type(loc).__name__.startswith("QuadftcStamped") and _jit.STAMPED
+    assert loc.get_source_stamp() == _jit.core_stamp()
+
+    root = tmp_path / "quadftc"
+    shutil.copytree(Path(quadftc.__file__).parent, root,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    base = _jit.core_stamp(root)
+    assert base == _jit.core_stamp()  # contents, not paths or times
+    cli = root / "cli.py"
+    cli.write_text(cli.read_text() + "\n# a front-end edit\n")
+    assert _jit.core_stamp(root) == base
+    spin = root / "control" / "spinning.py"
+    spin.write_text(spin.read_text().replace("N_SPIN_STATE = 12", "N_SPIN_STATE = 13"))
+    assert _jit.core_stamp(root) != base

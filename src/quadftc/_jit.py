@@ -17,6 +17,10 @@ branches. The loop works on borrowed views (no memory-info, so a reference count
 check): 69,183 -> 153 a flight, the 50 s flight 39 -> 21 ms, results bit-identical.
 """
 
+import hashlib
+import re
+from pathlib import Path
+
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -63,3 +67,91 @@ def keep_alive(typingctx, owner):
         return context.get_dummy_value()
 
     return types.none(owner), codegen
+
+
+# ---------------------------------------------------------------------- the on-disk cache
+# numba stamps a cached function with its own source file only: a cached loop does not notice
+# an edited callee in another module (inlined, or a constant of a packed layout), and runs the
+# old code against the new layout. The package's locators stamp every cache with a digest of
+# all the modules the compiled core is built from instead.
+_ROOT = Path(__file__).resolve().parent
+_IMPORT = re.compile(r"^\s*from\s+(\.+)([\w.]*)\s+import", re.MULTILINE)
+
+
+def _module_file(base: Path, dots: str, name: str) -> Path | None:
+    """The package file a relative import names (from its importing file's folder)."""
+    folder = base
+    for _ in range(len(dots) - 1):
+        folder = folder.parent
+    target = folder.joinpath(*name.split(".")) if name else folder
+    for cand in (target.with_suffix(".py"), target / "__init__.py"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def core_sources(root: Path = _ROOT) -> list[Path]:
+    """The modules of the package at root the compiled core is built from: those that import
+    this one (they define compiled functions) and, transitively, the package modules they
+    import."""
+    todo = [p for p in root.rglob("*.py") if "_jit import" in p.read_text(encoding="utf-8")]
+    seen: set[Path] = set()
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        for dots, name in _IMPORT.findall(p.read_text(encoding="utf-8")):
+            f = _module_file(p.parent, dots, name)
+            if f is not None and f not in seen:
+                todo.append(f)
+    return sorted(seen)
+
+
+def core_stamp(root: Path = _ROOT) -> str:
+    """A digest of the contents of core_sources(root) and of root's _jit.py."""
+    h = hashlib.sha256()
+    for p in sorted(set(core_sources(root)) | {root / "_jit.py"}):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+_STAMP = core_stamp()
+
+
+def _package_locator(base: type) -> type:
+    class PackageStamped(base):  # type: ignore[valid-type, misc]
+        def get_source_stamp(self):
+            return _STAMP
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not Path(py_file).resolve().is_relative_to(_ROOT):
+                return None
+            return super().from_function(py_func, py_file)
+
+    PackageStamped.__name__ = f"QuadftcStamped{base.__name__.lstrip('_')}"
+    return PackageStamped
+
+
+def _install_locators() -> bool:
+    """Put the package's locators first in numba's list (the user's NUMBA_CACHE_DIR, then the
+    source tree's __pycache__); returns False (numba's own stamps stay) if this numba's
+    caching module is not laid out as expected."""
+    try:
+        from numba.core import caching
+    except ImportError:
+        return False
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    bases = [getattr(caching, n, None) or getattr(caching, "_" + n, None)
+             for n in ("UserProvidedCacheLocator", "InTreeCacheLocator")]
+    if impl is None or not isinstance(getattr(impl, "_locator_classes", None), list) or \
+            any(b is None for b in bases):
+        return False
+    if not any(c.__name__.startswith("QuadftcStamped") for c in impl._locator_classes):
+        impl._locator_classes[:0] = [_package_locator(b) for b in bases]
+    return True
+
+
+STAMPED = _install_locators()
