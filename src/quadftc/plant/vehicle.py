@@ -245,7 +245,9 @@ class Vehicle:
         """Roll-pitch angular acceleration [rad/s^2] when rotor k (1-4) stops in the hover,
         before anything reacts: |(I^-1 tau)_xy|, tau the torque its hover thrust balanced.
         Held for a latency L it leaves a rate of about a L and a tilt of a L^2 / 2."""
-        thrust = self.thrust_coefficients[k - 1] * self.hover_squared_speeds[k - 1]
+        s = self.hover_squared_speeds
+        assert s is not None  # checked at construction
+        thrust = self.thrust_coefficients[k - 1] * s[k - 1]
         acc = np.linalg.solve(self.inertia_matrix, thrust * self.torque_per_thrust()[k - 1])
         return float(np.hypot(acc[0], acc[1]))
 
