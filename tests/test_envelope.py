@@ -42,7 +42,7 @@ def test_a_longer_latency_does_not_help_and_zero_latency_survives():
         assert by[(k, 0.0)]["survived"] and not by[(k, 0.3)]["survived"]
         assert by[(k, 0.3)]["latency_s"] > by[(k, 0.0)]["latency_s"] >= 0.0
     text = markdown(env, figure=None)
-    assert "| 1 | 0 ms | 0 ms | 1 of 2 |" in text
+    assert "| 1 | 0 ms | 0 ms | 1 of 2 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |" in text
 
 
 def test_envelope_cli_writes_table_figure_and_summary(tmp_path):
@@ -98,10 +98,12 @@ def test_envelope_markdown_is_exactly_the_hand_worked_summary():
         "0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs 10 s past the "
         "fault; lost = ground contact, divergence or NaN (a flip alone is not). 18 flights.\n\n"
         "| Motor | Largest switch delay survived at every fault time | Largest survived at "
-        "any | Survived (of flights) |\n|---|---|---|---|\n"
-        "| 1 | 0 ms | 1000 ms | 5 of 6 |\n"
-        "| 3 | 500 ms | 500 ms | 4 of 6 |\n"
-        "| 4 | none | none | 0 of 6 |\n\n"
+        "any | Survived (of flights) | Tip before the switch |\n|---|---|---|---|---|\n"
+        "| 1 | 0 ms | 1000 ms | 5 of 6 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |\n"
+        "| 3 | 500 ms | 500 ms | 4 of 6 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |\n"
+        "| 4 | none | none | 0 of 6 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |\n\n"
+        "Tip before the switch: how fast the loss tips the vehicle while nothing answers it "
+        "(`Vehicle.loss_tilt_acceleration`), and the tilt and rate that leaves.\n\n"
         "Survivors per switch delay (all motors and fault times):\n\n"
         "| Switch delay | 0 ms | 500 ms | 1000 ms |\n|---|---|---|---|\n"
         "| Survived | 4/6 | 3/6 | 2/6 |\n\n"
@@ -211,3 +213,17 @@ def test_envelope_says_when_flights_are_lost_before_any_detection():
             "before it (the healthy vehicle cannot fly this path in this setting): their cells "
             "say nothing about latency.\n") in markdown(env)
     assert "never detected" not in markdown(hand_envelope())
+
+
+def test_envelope_gives_each_motors_tip_from_the_vehicle():
+    """The tip column is Vehicle.loss_tilt_acceleration of that motor: on a vehicle whose
+    product of inertia makes the motors differ, each row carries its own."""
+    v = PHYSICAL.with_(products_of_inertia_kg_m2=(0.0, 5e-4, 0.0))  # motors 1, 3, 4: 90, 90, 91
+    env = hand_envelope()
+    text = markdown(Envelope(v, env.path, env.rows), figure=None)
+    tips = [v.loss_tilt_acceleration(k) for k in (1, 3, 4)]
+    assert len({round(a) for a in tips}) > 1
+    for k, a in zip((1, 3, 4), tips, strict=True):
+        row = next(ln for ln in text.splitlines() if ln.startswith(f"| {k} |"))
+        assert row.endswith(f"| {a:.0f} rad/s^2 ({np.degrees(a * 0.01 / 2):.0f} deg, "
+                            f"{a * 0.1:.1f} rad/s at 100 ms) |")

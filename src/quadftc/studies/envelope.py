@@ -29,6 +29,7 @@ from ..plant.vehicle import N_ROTORS, Vehicle
 from ..simulation import Scenario, simulate_batch
 
 FLY_ON_S = 10.0  # each flight ends this long after the fault [s]
+TIP_S = 0.1  # the latency ENVELOPE.md gives the tip-over for [s]
 DEFAULT_LATENCIES_S = tuple(round(0.025 * i, 3) for i in range(13))  # 0-300 ms
 DEFAULT_FAULT_TIMES_S = (12.0, 22.0, 32.0, 42.0)  # along the path (the paper's at 22 s)
 MAX_FLIGHTS = 20_000
@@ -144,12 +145,18 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
          f"{FLY_ON_S:g} s past the fault; lost = ground contact, divergence or NaN "
          f"(a flip alone is not). {len(rows)} flights.\n",
          "| Motor | Largest switch delay survived at every fault time | Largest survived at "
-         "any | Survived (of flights) |", "|---|---|---|---|"]
+         "any | Survived (of flights) | Tip before the switch |", "|---|---|---|---|---|"]
     for k in env.motors:
         l_all, l_any = env.largest_survived(k)
         mine = [r for r in rows if r["motor"] == k]
+        a = env.vehicle.loss_tilt_acceleration(k)
         L.append(f"| {k} | {ms_text(l_all)} | {ms_text(l_any)} | "
-                 f"{sum(r['survived'] for r in mine)} of {len(mine)} |")
+                 f"{sum(r['survived'] for r in mine)} of {len(mine)} | {a:.0f} rad/s^2 "
+                 f"({np.degrees(a * TIP_S ** 2 / 2):.0f} deg, {a * TIP_S:.1f} rad/s at "
+                 f"{1e3 * TIP_S:.0f} ms) |")
+    L.append("")
+    L.append("Tip before the switch: how fast the loss tips the vehicle while nothing answers it "
+             "(`Vehicle.loss_tilt_acceleration`), and the tilt and rate that leaves.")
     L.append("")
     L.append("Survivors per switch delay (all motors and fault times):\n")
     L.append("| Switch delay | " + " | ".join(f"{1e3 * d:.0f} ms" for d in delays) + " |")
