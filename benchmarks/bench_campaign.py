@@ -24,7 +24,7 @@ healthy_runs = 500
 faulty_runs = 500
 chunk_size = 100
 
-[vehicle.uncertainty]
+[uncertainty]
 mass = 0.02
 inertia = 0.05
 

@@ -389,12 +389,16 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
 def test_every_benchmark_imports_what_exists(bench):
     """A benchmark is not run in CI; importing it in a fresh interpreter (its main() is not
     called) catches a name it uses that the package no longer has (bench_campaign read
-    quadftc.campaign after it moved to quadftc.studies)."""
+    quadftc.campaign after it moved to quadftc.studies), and its campaign spec, if it has one,
+    must parse (bench_campaign's had a [vehicle.uncertainty] table the format dropped)."""
     path = Path(__file__).parents[1] / "benchmarks" / bench
     code = ("import importlib.util, sys\n"
             f"spec = importlib.util.spec_from_file_location('bench', {str(path)!r})\n"
             "mod = importlib.util.module_from_spec(spec)\n"
             "spec.loader.exec_module(mod)\n"
+            "if hasattr(mod, 'SPEC'):  # a campaign spec it runs must parse\n"
+            "    from quadftc.studies.campaign import parse_spec\n"
+            "    parse_spec(mod.SPEC)\n"
             "sys.exit(0 if callable(mod.main) else 3)\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, check=False)
