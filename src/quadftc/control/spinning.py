@@ -807,9 +807,9 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         c1 -= _interp(sc, row0, row1, wgt, G_K + k) * zk
         c2 -= _interp(sc, row0, row1, wgt, G_K + N_Z + k) * zk
     # The cap below r* is for a switch after rate has built up. If at the switch what the cap
-    # removed would add no more than the pair's differential authority to the command, at
-    # any spin of the table (the spin-up crosses them all), the uncapped LQR flies instead,
-    # to the end of the recovery: its linear design holds unsaturated.
+    # removed from the rate gains, times the sensed rates, would add no more than the pair's
+    # differential authority to the command at any spin of the table (the spin-up crosses
+    # them all), the uncapped LQR flies instead, to the end of the recovery.
     if first:
         st[SS_LQR] = 1.0
         for i in range(N_GRID):
