@@ -385,10 +385,25 @@ def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
     after: switched at once, the uncapped design's post-fault RMSE (0.047 m; the capped table
     gave 0.10-0.12 m to every flight of this setting, measured 2026-12-15); 50 ms late, the
     capped flight (0.119 m, 0.27 m of height lost)."""
+    import quadftc.simulation as S
+    from quadftc.control.spinning import SS_LQR
+    from quadftc.metrics import N_METRICS
     from quadftc.paths import PaperPath
     from quadftc.studies.envelope import envelope_scenarios
 
-    now, late = simulate_batch(envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0],
-                                                  [1]))
+    scns = envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0], [1])
+    now, late = simulate_batch(scns)
     assert now.metrics["rmse_post_fault_m"] < 0.06
     assert not late.metrics["crashed"] and late.metrics["rmse_post_fault_m"] > 0.08
+    latched = []
+    for scn in scns:  # the latch itself, read from the loop's state after the same flight
+        p, rng = scn.pack(), scn.rng()
+        st, mt = np.zeros(S.N_CORE), np.zeros(N_METRICS)
+        S.core_init(p.plant, p.model, p.faults, p.sensors, p.observer, p.run, p.wind, rng, st,
+                    mt)
+        S.core_advance(p.plant, p.model, p.faults, p.sensors, p.observer, p.detector, p.mssc,
+                       p.pid, p.spin, p.wind, p.supervisor, p.run, p.path, rng, st,
+                       scn.n_steps, S.SOURCE_BUILTIN, np.zeros(4),
+                       np.zeros((1, len(S.LOG_COLUMNS))), mt)
+        latched.append(st[S.C_SST + SS_LQR])
+    assert latched == [1.0, 0.0]

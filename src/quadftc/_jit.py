@@ -57,7 +57,6 @@ def borrowed(typingctx, arr):
     return arr(arr), codegen
 
 
-
 @intrinsic
 def keep_alive(typingctx, owner):
     """A use of owner (any value) that generates no code: numba releases a variable after its
@@ -94,14 +93,15 @@ def core_sources(root: Path = _ROOT) -> list[Path]:
     """The modules of the package at root the compiled core is built from: those that import
     this one (they define compiled functions) and, transitively, the package modules they
     import."""
-    todo = [p for p in root.rglob("*.py") if "_jit import" in p.read_text(encoding="utf-8")]
+    text = {p: p.read_text(encoding="utf-8") for p in root.rglob("*.py")}
+    todo = [p for p, t in text.items() if "_jit import" in t]
     seen: set[Path] = set()
     while todo:
         p = todo.pop()
         if p in seen:
             continue
         seen.add(p)
-        for dots, name in _IMPORT.findall(p.read_text(encoding="utf-8")):
+        for dots, name in _IMPORT.findall(text[p]):
             f = _module_file(p.parent, dots, name)
             if f is not None and f not in seen:
                 todo.append(f)

@@ -52,7 +52,7 @@ from ..plant.model import (
     to_body,
     to_earth,
 )
-from ..plant.vehicle import N_ROTORS, V_B, V_G, V_M, V_OMAX, Vehicle
+from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, V_B, V_G, V_M, V_OMAX, Vehicle
 
 N_GRID = 41  # spin-rate grid points of the gain table
 INT_BAND_M = 0.1  # the position integrator runs only within this error [m]
@@ -624,9 +624,6 @@ def _cap_unactuated(v: Vehicle, lost: int, plan: RecoveryPlan, rs: np.ndarray,
             K[i, 0, 2:4] -= (ke - np.sign(ke) * k_tilt) * eu
 
 
-TIP_LATENCY_S = 0.1  # the latency recovery_lines reports the tip-over for [s]
-
-
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
     """One line per motor: the steady relaxed hover the spinning controller would fly after
     that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
@@ -646,13 +643,12 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
         missed = ([f"body rate above {cfg.spin_limit:.1f} rad/s"] if spin_ratio > 1.0 else []) + (
             [f"rotor above {100 * HEADROOM:.0f} % of top speed"] if speed_ratio > 1.0 else [])
         verdict = "" if plan.feasible else f"; beyond the limits ({', '.join(missed)})"
-        acc = v.loss_tilt_acceleration(k)
-        tilt = np.degrees(acc * TIP_LATENCY_S ** 2 / 2)
+        acc, tilt, rate = v.loss_tip(k)
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {abs(eq.spin):.1f} "
                    f"rad/s (body rate {eq.body_rate:.1f}), fastest rotor at "
                    f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
-                   f"deg and {acc * TIP_LATENCY_S:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
+                   f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
     return out
 
 

@@ -28,6 +28,7 @@ from .._schema import InputError, PhysicsWarning, bounds, frozen, replace, valid
 N_ROTORS = 4
 TRIANGLE_WARN = 0.05  # measured inertia may break the triangle inequality by this much
 HOVER_MARGIN = 1.1  # the rotors must give at least 1.1 m g (thrust-to-weight)
+TIP_LATENCY_S = 0.1  # the latency the reports give a loss's tip-over for [s]
 
 Direction = Literal["ccw", "cw"]
 SENSE = {"ccw": 1.0, "cw": -1.0}
@@ -250,6 +251,12 @@ class Vehicle:
         thrust = self.thrust_coefficients[k - 1] * s[k - 1]
         acc = np.linalg.solve(self.inertia_matrix, thrust * self.torque_per_thrust()[k - 1])
         return float(np.hypot(acc[0], acc[1]))
+
+    def loss_tip(self, k: int, latency_s: float = TIP_LATENCY_S) -> tuple[float, float, float]:
+        """(a [rad/s^2], tilt [deg], rate [rad/s]) of loss_tilt_acceleration held for
+        latency_s: a, a L^2 / 2, a L."""
+        a = self.loss_tilt_acceleration(k)
+        return a, float(np.degrees(a * latency_s ** 2 / 2)), a * latency_s
 
     def pack(self) -> np.ndarray:
         """The flat float64 array the compiled core reads (slots V_*); cached per vehicle."""

@@ -25,11 +25,10 @@ from ..fdi.observer import ObserverConfig
 from ..paths import PathSpec as RefPath
 from ..plant.faults import Fault
 from ..plant.sensors import SensorConfig
-from ..plant.vehicle import N_ROTORS, Vehicle
+from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, Vehicle
 from ..simulation import Scenario, simulate_batch
 
 FLY_ON_S = 10.0  # each flight ends this long after the fault [s]
-TIP_S = 0.1  # the latency ENVELOPE.md gives the tip-over for [s]
 DEFAULT_LATENCIES_S = tuple(round(0.025 * i, 3) for i in range(13))  # 0-300 ms
 DEFAULT_FAULT_TIMES_S = (12.0, 22.0, 32.0, 42.0)  # along the path (the paper's at 22 s)
 MAX_FLIGHTS = 20_000
@@ -149,11 +148,10 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     for k in env.motors:
         l_all, l_any = env.largest_survived(k)
         mine = [r for r in rows if r["motor"] == k]
-        a = env.vehicle.loss_tilt_acceleration(k)
+        a, tilt, rate = env.vehicle.loss_tip(k)
         L.append(f"| {k} | {ms_text(l_all)} | {ms_text(l_any)} | "
                  f"{sum(r['survived'] for r in mine)} of {len(mine)} | {a:.0f} rad/s^2 "
-                 f"({np.degrees(a * TIP_S ** 2 / 2):.0f} deg, {a * TIP_S:.1f} rad/s at "
-                 f"{1e3 * TIP_S:.0f} ms) |")
+                 f"({tilt:.0f} deg, {rate:.1f} rad/s at {1e3 * TIP_LATENCY_S:.0f} ms) |")
     L.append("")
     L.append("Tip before the switch: how fast the loss tips the vehicle while nothing answers it "
              "(`Vehicle.loss_tilt_acceleration`), and the tilt and rate that leaves.")
