@@ -21,21 +21,34 @@ from quadftc import (
     simulate_batch,
 )
 from quadftc._schema import replace
-from quadftc.control.gains import mssc_gains, observer_gains, partial_loss_limit, rate_detector
+from quadftc.control.gains import (
+    ONSET_Z,
+    mssc_gains,
+    observer_gains,
+    onset_samples,
+    partial_loss_limit,
+    rate_detector,
+)
 from quadftc.fdi.detection import (
     DS_DETECTED,
     DS_EST,
     DS_JERK,
     DS_MODEL,
     DS_MOTOR,
+    DS_ONSET_N,
+    DS_ONSET_SUM,
     DS_RATE,
+    DS_RAW,
     DS_TIME,
+    MAX_ONSET_SAMPLES,
     N_DET_STATE,
     angle_signature,
     detector_step,
     estimate_loss,
     isolate,
+    loss_estimate,
     rate_detector_step,
+    start_onset,
 )
 from quadftc.fdi.observer import N_OBS_STATE, OS_X, observer_init, observer_step
 from quadftc.plant.model import E_PHI, E_Z
@@ -153,6 +166,97 @@ def test_loss_estimate_recovers_a_constructed_loss():
             for _ in range(200):
                 estimate_loss(ds, innov, w, vp, dc, 1e-3)
             assert ds[DS_EST + k] == pytest.approx(s, rel=1e-6)
+
+
+def test_onset_mean_is_the_mean_since_isolation_and_counts_after_onset_samples():
+    """The onset mean sums the isolated rotor's per-tick fractions from the isolation tick on;
+    loss_estimate takes it (if larger than the low-pass estimate) only once it holds
+    onset_samples samples, and only for the isolated rotor."""
+    v = preset("physical")
+    vp, w = v.pack(), v.hover_speeds
+    thrust = v.thrust_coefficients * w**2
+    tau = v.torque_per_thrust()
+    dc = DetectorConfig(est_tau=0.01, onset_samples=3).pack()
+    k = 2  # rotor 2 (1-based)
+    fractions = (0.9, 1.1, 0.7, 1.2)
+    ds = np.zeros(N_DET_STATE)
+    for i, s in enumerate(fractions):
+        innov = np.linalg.solve(v.inertia_matrix, -s * thrust[k - 1] * tau[k - 1])
+        estimate_loss(ds, innov, w, vp, dc, 1e-3)
+        assert ds[DS_RAW + k - 1] == pytest.approx(s, rel=1e-9)
+        if i == 0:
+            ds[DS_DETECTED], ds[DS_MOTOR] = 1.0, float(k)
+            start_onset(ds, k)
+        n = i + 1
+        assert ds[DS_ONSET_N] == n
+        assert ds[DS_ONSET_SUM] / n == pytest.approx(np.mean(fractions[:n]), rel=1e-9)
+        want = max(ds[DS_EST + k - 1], np.mean(fractions[:n])) if n >= 3 else ds[DS_EST + k - 1]
+        assert loss_estimate(ds, k, dc) == pytest.approx(want, rel=1e-12)
+        assert ds[DS_EST + k - 1] < 0.5  # the low-pass estimate lags (a = 1/11 a tick)
+        assert loss_estimate(ds, 1, dc) == ds[DS_EST]  # not the isolated rotor
+    off = DetectorConfig(est_tau=0.01, onset_samples=0).pack()
+    assert loss_estimate(ds, k, off) == ds[DS_EST + k - 1]
+
+
+def test_onset_samples_follows_its_rule():
+    """onset_samples: the fewest n with ONSET_Z sqrt(2) sigma / (n dt a_k) <= min(L, 1 - L) / 2,
+    a_k the tilt acceleration of losing rotor k in the hover (Vehicle.loss_tilt_acceleration,
+    computed apart), L the partial-loss limit. Hand-checked on `physical`: a = 90.1 rad/s^2,
+    L = 0.665, sigma 0.01 rad/s at 1 kHz: 3 sqrt(2) 10 / 90.1 / 0.168 = 2.8, so 3."""
+    for name in ("physical", "x450", "x500", "crazyflie", "paper"):
+        v = preset(name)
+        a = min(v.loss_tilt_acceleration(k) for k in range(1, 5))
+        limit = partial_loss_limit(v)
+        margin = 0.5 * min(limit, 1.0 - limit)
+        for sigma, dt in ((0.01, 1e-3), (0.002, 1e-3), (0.01, 2e-3)):
+            n = onset_samples(v, sigma, dt)
+            z_sigma_1 = ONSET_Z * np.sqrt(2.0) * sigma / (dt * a)  # at one sample
+            assert z_sigma_1 / n <= margin * (1 + 1e-12), (name, sigma, dt)
+            assert n == 1 or z_sigma_1 / (n - 1) > margin, (name, sigma, dt)
+            assert rate_detector(v, sigma, dt).onset_samples == n
+        assert onset_samples(v, 0.0, 1e-3) == 1
+    assert onset_samples(preset("physical"), 0.01, 1e-3) == 3
+    # A gyro this noisy would need more samples than the bound: the bound (no faster than
+    # the low-pass estimate), and the rate detector is still built.
+    assert onset_samples(preset("physical"), 50.0, 1e-3) == MAX_ONSET_SAMPLES
+    assert rate_detector(preset("physical"), 50.0, 1e-3).onset_samples == MAX_ONSET_SAMPLES
+
+
+def test_a_complete_loss_is_told_within_onset_samples_ticks():
+    """With the onset mean the lost mode comes onset_samples ticks after the isolation (3 ms on
+    `physical`, noise and gyro clipping on); with the low-pass estimate alone it waits for
+    1 - exp(-t / est_tau) to reach the partial limit: about 11 ms (measured 11-12)."""
+    v = preset("physical")
+    det = rate_detector(v, 0.01, 1e-3)
+    scn = PHYSICAL_STUDY.with_(detector=det, duration=22.05, log_every=1, scheme="spin",
+                               switch_delay=0.0)
+    for k in range(1, 5):
+        lost = []
+        for d in (det, replace(det, onset_samples=0)):
+            r = simulate(scn.with_(faults=Fault(k, 22.0, 1.0), detector=d))
+            mode, t = r.series["mode"], r.series["t_s"]
+            first = int(np.argmax((mode >= 1) & (mode <= 4)))
+            assert 1 <= mode[first] <= 4
+            lost.append(t[first] - r.metrics["detection_time_s"])
+        assert lost[0] <= (det.onset_samples + 0.5) * 1e-3, (k, lost)
+        assert lost[1] >= 0.010, (k, lost)
+
+
+def test_a_partial_loss_of_half_the_limit_stays_partial():
+    """The onset mean must not turn a partial loss into a lost rotor: a loss of half the
+    partial limit (0.33 on `physical`), every motor, eight noise seeds: all re-weight
+    (mode 'partly lost') and the estimate reads the loss within 0.05."""
+    v = preset("physical")
+    sev = round(0.5 * partial_loss_limit(v), 2)
+    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=23.0,
+                               log_every=0, scheme="spin")
+    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, sev), seed=s)
+                           for k in range(1, 5) for s in range(8)])
+    for r in runs:
+        m = r.metrics
+        assert m["mode_after_switch"] == f"motor {m['fault_motor']} partly lost (re-weighted " \
+            "allocation)", m
+        assert abs(m["estimated_loss"] - sev) <= 0.05
 
 
 @pytest.mark.parametrize("kind", ["theorem1", "luenberger"])
@@ -343,17 +447,25 @@ def test_rate_threshold_adapts_to_the_model_acceleration_and_its_change(term):
 
 def test_estimated_loss_in_a_lost_mode_is_the_estimate_the_switch_was_made_on():
     """Once a rotor is commanded off its loss is unobservable: estimated_loss is the estimate
-    when the partial mode escalated to 'lost' (at least the partial limit, 0.665 on
-    `physical`; measured 0.665-0.691 for 85 % and complete losses). Until 2026-12-15 it read
-    the spin-down, 0.0-0.39 for a complete loss."""
+    the escalation to 'lost' was made on, the onset mean (quadftc.fdi.detection) after
+    onset_samples ticks: the loss itself within the mean's noise bound margin / ONSET_Z
+    (0.056 on `physical`; measured 0.991-1.000 for complete losses, 0.841-0.860 for 85 %).
+    Until 2026-12-15 it read the spin-down (0.0-0.39), then the low-pass estimate at the
+    partial limit (0.665-0.691)."""
     v = preset("physical")
-    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=23.0,
-                               log_every=0)
+    det = rate_detector(v, 0.01, 1e-3)
+    scn = PHYSICAL_STUDY.with_(detector=det, duration=23.0, log_every=0)
     limit = partial_loss_limit(v)
+    noise = 0.5 * min(limit, 1.0 - limit) / ONSET_Z
     for k in range(1, 5):
-        m = simulate(scn.with_(faults=Fault(k, 22.0, 1.0))).metrics
-        assert m["mode_after_switch"] == f"motor {k} lost"
-        assert limit <= m["estimated_loss"] <= limit + 0.05
+        for sev in (1.0, 0.85):
+            m = simulate(scn.with_(faults=Fault(k, 22.0, sev))).metrics
+            assert m["mode_after_switch"] == f"motor {k} lost"
+            assert abs(m["estimated_loss"] - sev) <= noise, (k, sev)
+        # Without the onset mean: the low-pass estimate as it reached the limit.
+        slow = simulate(scn.with_(faults=Fault(k, 22.0, 1.0),
+                                  detector=replace(det, onset_samples=0))).metrics
+        assert limit <= slow["estimated_loss"] <= limit + 0.05
         # Detected but not yet switched at the end: the estimator, still running, reads the
         # loss itself (est_tau 10 ms; measured 0.969-0.974 at 0.1 s, before the tumble).
         late = simulate(scn.with_(faults=Fault(k, 22.0, 1.0), switch_delay=5.0,

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from quadftc import Fault, ObserverConfig, Scenario, load_path, preset, simulate
+from quadftc._schema import replace
 from quadftc.cli import main
 from quadftc.control.gains import detector_for, mssc_for, observer_for
 from quadftc.fdi.detection import DetectorConfig
@@ -20,11 +21,17 @@ TRIGGERS = {"TestCase_1_1000000000": 33.012, "TestCase_1_2000000000": 19.113,
 
 
 def _flight(fault: Fault) -> Scenario:
+    # Without the onset mean (onset_samples 0): with it a noiseless gyro's one sample puts
+    # the lost mode 1 ms after the alarm, the rotor commanded off, and a 250 Hz log of the
+    # commands explains the loss from its first sample after the fault. The low-pass
+    # estimate escalates after about 11 ms, as a switch delay would; never switching (the
+    # MSSC) tumbles the vehicle and the estimates of the other rotors with it.
     v = X450
     return Scenario(plant=v, scheme="spin", path=load_path("paper"), duration=13.0, log_every=1,
                     faults=(fault,), mssc=mssc_for(v, True),
                     observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-                    detector=detector_for(v, "rate", 0.0, 1e-3, DetectorConfig()))
+                    detector=replace(detector_for(v, "rate", 0.0, 1e-3, DetectorConfig()),
+                                     onset_samples=0))
 
 
 @pytest.mark.parametrize("fault,tol", [

@@ -54,6 +54,7 @@ from .fdi.detection import (
     detector_step,
     estimate_loss,
     filter_innovation,
+    loss_estimate,
 )
 from .fdi.observer import (
     N_OBS_STATE,
@@ -582,8 +583,8 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         filter_innovation(ds, innov, model_acc, det, dt)
         detector_step(ds, r1, r2, rotor_est, t + dt, det, model)
         iso = int(ds[DS_MOTOR])
-        new_mode = supervisor_step(ss, iso, ds[DS_SEVERITY],
-                                   ds[DS_EST + iso - 1] if iso > 0 else 0.0, t + dt, sup)
+        est = loss_estimate(ds, iso, det) if iso > 0 else 0.0
+        new_mode = supervisor_step(ss, iso, ds[DS_SEVERITY], est, t + dt, sup)
         if new_mode > MODE_PARTIAL:
             # Partial loss: re-weight with the lost-thrust estimate, averaged over
             # PARTIAL_AVG_S once the switch is made (it keeps refining).
@@ -595,7 +596,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         elif new_mode != mode and is_lost_mode(new_mode):
             # The rotor is commanded off from here: its loss is no longer observable, and the
             # estimator would read the spin-down. Keep the estimate the switch was made on.
-            loss_avg = ds[DS_EST + new_mode - 1]
+            loss_avg = loss_estimate(ds, new_mode, det)
         mode = new_mode
         if int(st[LS_N]) >= n_steps:
             st[LS_DONE] = 1.0

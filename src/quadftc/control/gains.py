@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 
 from .._schema import replace
-from ..fdi.detection import DetectorConfig
+from ..fdi.detection import MAX_ONSET_SAMPLES, DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..plant.vehicle import Vehicle, preset
 from .mssc import MSSCConfig
@@ -49,6 +49,7 @@ HEADROOM = 0.9  # a re-weighted rotor may run up to this fraction of its maximum
 RATE_TAU_S = 0.003  # rate detector: low-pass time constant of the innovation [s]
 RATE_Z = 6.0  # threshold at this many noise standard deviations of the lost fraction
 LOSS_FLOOR = 0.1  # ... and never below this lost fraction (model mismatch, docs/detection.md)
+ONSET_Z = 3.0  # onset mean: standard deviations between it and the partial limit
 
 
 def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,
@@ -69,7 +70,31 @@ def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,
     hover = v.thrust_coefficients * v.hover_speeds**2
     sigma_s = float(np.max(sigma_a / (hover * g)))
     return replace(base, kind="rate", rate_tau=tau,
-                   loss_threshold=float(min(1.0, max(LOSS_FLOOR, RATE_Z * sigma_s))))
+                   loss_threshold=float(min(1.0, max(LOSS_FLOOR, RATE_Z * sigma_s))),
+                   onset_samples=onset_samples(v, gyro_noise_rad_s, dt))
+
+
+def onset_samples(v: Vehicle, gyro_noise_rad_s: float, dt: float) -> int:
+    """Samples the onset mean needs before it counts (quadftc.fdi.detection): the fewest n
+    whose noise sigma_n is at most the margin m / ONSET_Z, m half the distance from the
+    partial-loss limit L to the nearer end, m = min(L, 1 - L) / 2. A complete loss then
+    passes L, and a partial one below L - m stays below it, with ONSET_Z standard
+    deviations to spare.
+
+    The mean of n per-tick lost fractions is the rate change over n ticks: its noise is
+    sigma_n = sqrt(2) sigma / (n dt T_hover |g_k,xy|) (the estimate projects on roll and
+    pitch only), the largest over rotors. At most MAX_ONSET_SAMPLES.
+    """
+    g = np.linalg.norm((v.torque_per_thrust() @ np.linalg.inv(v.inertia_matrix).T)[:, :2],
+                       axis=1)
+    hover = v.thrust_coefficients * v.hover_speeds**2
+    sigma_1 = float(np.max(np.sqrt(2.0) * gyro_noise_rad_s / (dt * hover * g)))
+    limit = partial_loss_limit(v)
+    margin = 0.5 * min(limit, 1.0 - limit)
+    if margin <= 0.0:
+        return 0  # no partial mode to escalate from, or none to stay in
+    n = np.ceil(ONSET_Z * sigma_1 / margin)
+    return int(min(MAX_ONSET_SAMPLES, max(1, n)))  # a noise that needs more: as good as off
 
 
 def partial_loss_limit(v: Vehicle) -> float:

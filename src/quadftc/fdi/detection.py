@@ -26,7 +26,12 @@ s_k passes the threshold for `persistence` samples and the innovation points alo
 
 Fault estimation (both kinds): the lost fraction of each rotor's thrust, from the same
 projection restricted to roll and pitch, low-pass filtered over est_tau. At isolation the
-estimate of the isolated rotor tells a partial loss from a complete one.
+estimate of the isolated rotor tells a partial loss from a complete one. Beside it, the
+onset mean: the mean of the isolated rotor's per-tick fractions since isolation. A loss
+is a step, so this mean is its least-squares size, and its noise falls as 1/n (the
+differenced gyro noise telescopes: the mean of n samples is the rate change over n ticks);
+once it holds onset_samples samples it counts as the estimate too (loss_estimate), so a
+complete loss is told from a partial one within a few ticks instead of est_tau's ~11 ms.
 """
 
 from __future__ import annotations
@@ -40,19 +45,20 @@ from .._schema import bounds, frozen
 from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
 (D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
- D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM) = range(11)
-N_DETECTOR = 11
+ D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM, D_ONSET) = range(12)
+N_DETECTOR = 12
 DETECTOR_KINDS = {"paper": 0, "rate": 1}
 KIND_RATE = DETECTOR_KINDS["rate"]
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
 # (0 none), lost-thrust estimates of rotors 1-4, estimate of the isolated rotor at
 # isolation, filtered rate innovation (3), filtered modelled angular acceleration (3) and
-# its rate of change (3).
-DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY, DS_RATE, DS_MODEL, DS_JERK = (
-    0, 1, 2, 3, 4, 8, 9, 12, 15)
-N_DET_STATE = 18
+# its rate of change (3), the last per-tick lost fractions (4), the onset sum and count.
+(DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY, DS_RATE, DS_MODEL, DS_JERK,
+ DS_RAW, DS_ONSET_SUM, DS_ONSET_N) = (0, 1, 2, 3, 4, 8, 9, 12, 15, 18, 22, 23)
+N_DET_STATE = 24
 NO_MOTOR = 0
 MIN_THRUST_N = 1e-9  # below this a rotor carries nothing to lose
+MAX_ONSET_SAMPLES = 10_000  # an onset mean longer than this is no faster than est_tau
 FIT_COS = 0.7  # rate kind: the filtered innovation must point along -g_k within ~45 deg
 
 
@@ -71,7 +77,10 @@ class DetectorConfig:
     before it is armed (on the ground at take-off the ground's reaction is not in the model:
     a rotor a few per cent weaker than modelled raised an alarm at the first tick in 1 of
     1,000 flights with parameter uncertainty).
-    Both: persistence [samples]; est_tau [s] of the lost-thrust estimate.
+    Both: persistence [samples]; est_tau [s] of the lost-thrust estimate; onset_samples:
+    0 = off, n >= 1 = the mean of the isolated rotor's lost fractions since isolation counts
+    as its estimate once it holds n samples (quadftc.control.gains.rate_detector derives n
+    from the gyro noise and the partial-loss limit).
     """
 
     sigma_phi: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
@@ -85,12 +94,14 @@ class DetectorConfig:
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] = 0.15
     model_uncertainty: Annotated[float, bounds(0.0, 1.0)] = 0.15
     arm_s: Annotated[float, bounds(0.0, 1e5)] = 1.0
+    onset_samples: Annotated[int, bounds(0, MAX_ONSET_SAMPLES)] = 0
 
     def pack(self) -> np.ndarray:
         return np.array(
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
              self.est_tau, self.confirm, DETECTOR_KINDS[self.kind], self.rate_tau,
-             self.loss_threshold, self.model_uncertainty, self.arm_s]
+             self.loss_threshold, self.model_uncertainty, self.arm_s,
+             float(self.onset_samples)]
         )
 
 
@@ -155,10 +166,35 @@ def estimate_loss(ds, innov, rotor, vp, dc, dt):
     for k in range(N_ROTORS):
         thrust = vp[V_B + k] * rotor[k] * abs(rotor[k])
         if thrust <= MIN_THRUST_N:
+            ds[DS_RAW + k] = 0.0
             continue
         s, _ = lost_fraction(vp, k, innov[0], innov[1], 0.0, thrust)
         s = min(EST_MAX, max(-EST_MAX, s))  # a lost fraction is in [0, 1]; noise, a little out
+        ds[DS_RAW + k] = s
         ds[DS_EST + k] += a * (s - ds[DS_EST + k])
+    k = int(ds[DS_MOTOR])
+    if k > NO_MOTOR and ds[DS_ONSET_N] > 0.0:
+        ds[DS_ONSET_SUM] += ds[DS_RAW + k - 1]
+        ds[DS_ONSET_N] += 1.0
+
+
+@jit_inline
+def start_onset(ds, k):
+    """Rotor k (1-4) isolated: its onset mean starts from this tick's lost fraction."""
+    ds[DS_ONSET_SUM] = ds[DS_RAW + k - 1]
+    ds[DS_ONSET_N] = 1.0
+
+
+@jit_inline
+def loss_estimate(ds, k, dc):
+    """The lost fraction of rotor k (1-4) the supervisor acts on: the low-pass estimate, or
+    the onset mean once it holds onset_samples samples if that is larger (a step loss shows
+    there first; a degrading one in the low-pass estimate)."""
+    est = ds[DS_EST + k - 1]
+    n = ds[DS_ONSET_N]
+    if dc[D_ONSET] >= 1.0 and n >= dc[D_ONSET] and int(ds[DS_MOTOR]) == k:
+        est = max(est, ds[DS_ONSET_SUM] / n)
+    return est
 
 
 @jit_inline
@@ -200,6 +236,7 @@ def rate_detector_step(ds, rotor, t, dc, vp):
             ds[DS_TIME] = t
             ds[DS_MOTOR] = float(k_best)
             ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k_best - 1]))
+            start_onset(ds, k_best)
     else:
         ds[DS_COUNT] = 0.0
 
@@ -234,3 +271,4 @@ def detector_step(ds, r1, r2, rotor, t, dc, vp):
         ds[DS_MOTOR] = float(k)
         if k > NO_MOTOR:
             ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k - 1]))
+            start_onset(ds, k)
