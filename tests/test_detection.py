@@ -259,6 +259,26 @@ def test_a_partial_loss_of_half_the_limit_stays_partial():
         assert abs(m["estimated_loss"] - sev) <= 0.05
 
 
+def test_a_partial_loss_near_the_limit_is_re_weighted_from_the_onset_mean():
+    """The re-weighting restarts from the onset mean when it counts, instead of averaging up
+    from the estimate at the alarm over 0.5 s: a loss of 0.8 times the partial limit (0.53 on
+    `physical`), every motor, five seeds, instant switch: all stay partial and fly on
+    (measured RMSE after at most 0.034 m). Before, 12 of these 20 escalated to a lost rotor
+    (the low-pass estimate read the under-compensated transient, mean 0.62), and at 0.60 8 of
+    20 were lost."""
+    v = preset("physical")
+    sev = round(0.8 * partial_loss_limit(v), 2)
+    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=30.0,
+                               log_every=0, scheme="spin")
+    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, sev), seed=s)
+                           for k in range(1, 5) for s in range(5)])
+    for r in runs:
+        m = r.metrics
+        assert "partly lost" in m["mode_after_switch"] and not m["crashed"], m
+        assert m["rmse_post_fault_m"] <= 0.05
+        assert abs(m["estimated_loss"] - sev) <= 0.05
+
+
 @pytest.mark.parametrize("kind", ["theorem1", "luenberger"])
 def test_observer_converges_in_hover(kind):
     vp = PAPER.pack()

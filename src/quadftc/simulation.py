@@ -55,6 +55,7 @@ from .fdi.detection import (
     estimate_loss,
     filter_innovation,
     loss_estimate,
+    onset_ready,
 )
 from .fdi.observer import (
     N_OBS_STATE,
@@ -590,7 +591,9 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
             # PARTIAL_AVG_S once the switch is made (it keeps refining).
             k = new_mode - MODE_PARTIAL
             if mode != new_mode:
-                loss_avg = ds[DS_SEVERITY]
+                loss_avg = loss_estimate(ds, k, det)
+            elif onset_ready(ds, det):
+                loss_avg = loss_estimate(ds, k, det)  # the onset mean, once, as it counts
             loss_avg += dt / PARTIAL_AVG_S * (ds[DS_EST + k - 1] - loss_avg)
             reweight(A, k, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
         elif new_mode != mode and is_lost_mode(new_mode):

@@ -186,6 +186,12 @@ def start_onset(ds, k):
 
 
 @jit_inline
+def onset_ready(ds, dc):
+    """The onset mean has just reached onset_samples samples (this tick)."""
+    return dc[D_ONSET] >= 1.0 and ds[DS_ONSET_N] == dc[D_ONSET]
+
+
+@jit_inline
 def loss_estimate(ds, k, dc):
     """The lost fraction of rotor k (1-4) the supervisor acts on: the low-pass estimate, or
     the onset mean once it holds onset_samples samples if that is larger (a step loss shows
