@@ -407,3 +407,32 @@ def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
                        np.zeros((1, len(S.LOG_COLUMNS))), mt)
         latched.append(st[S.C_SST + SS_LQR])
     assert latched == [1.0, 0.0]
+
+
+def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
+    """Past r_on the opposite rotor's share starts from 0 (x^2); a floor -df/d on that share
+    drove the collective, and the pair, to top thrust for a tick whenever its difference was
+    negative (x450, measured: both pair rotors commanded 1436 rad/s at 3.94 s after the loss,
+    a 0.4 m climb). The floor now binds the pair only. x450, every motor, instant switch,
+    rate detector with noise: after the first second the pair stays below 75 % of top speed
+    (measured at most 890 of 1436 rad/s) and the height error below 0.05 m (measured 0.010)."""
+    from quadftc import ObserverConfig, Scenario, SensorConfig, load_path
+    from quadftc.control.gains import detector_for, mssc_for, observer_for
+    from quadftc.fdi.detection import DetectorConfig
+
+    v = preset("x450")
+    sensors = SensorConfig(angle_noise_rad=0.002, rate_noise_rad_s=0.01,
+                           gyro_range_deg_s=2000.0)
+    base = Scenario(plant=v, sensors=sensors, scheme="spin", path=load_path("paper"),
+                    log_every=1, seed=1, duration=25.0, mssc=mssc_for(v, robust=True),
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()))
+    for k in range(1, 5):
+        r = simulate(base.with_(faults=Fault(k, 15.0)))
+        s = r.series
+        after = s["t_s"] >= 16.0
+        pair = [j for j in range(1, 5) if j not in (k, v.opposite(k))]
+        top = max(s[f"cmd{j}_rad_s"][after].max() for j in pair)
+        assert not r.metrics["crashed"]
+        assert top < 0.75 * v.speed_max_rad_s, (k, top)
+        assert np.abs(s["z_m"] - s["z_ref_m"])[after].max() < 0.05, k

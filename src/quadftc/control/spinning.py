@@ -709,6 +709,12 @@ def _interp(sc, row0, row1, wgt, k):
 
 
 @jit_inline
+def _in_pair(sc, base, i):
+    """Rotor i (0-based) is one of the pair: the pair's difference (basis column 0) moves it."""
+    return sc[base + B_BASIS + N_IN * i] != 0.0
+
+
+@jit_inline
 def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     """Rotor commands [rad/s] for flight on the rotors left after losing rotor `lost`.
 
@@ -830,11 +836,13 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     # Thrust of each rotor: the distribution d times the collective T plus the differences
     # lam df; the differences (the attitude) come first: lam = 1 if some T keeps every working
     # rotor in [0, f_max], else the largest lam for which one does; T then moves as little
-    # as it must.
+    # as it must. The floor binds the pair only: the opposite rotor's share starts from 0
+    # (x^2 past r_on), and a floor -df/d on a share near 0 would drive T to the pair's top
+    # thrust; its negative differences are clipped at 0 instead (one-sided authority).
     lam = 1.0
     for i in range(N_ROTORS):
         di = _interp(sc, row0, row1, wgt, G_DIST + i)
-        if di <= 1e-9:
+        if di <= 1e-9 or not _in_pair(sc, base, i):
             continue
         dfi = mg * (sc[base + B_BASIS + N_IN * i] * c1 + sc[base + B_BASIS + N_IN * i + 1] * c2)
         for k in range(N_ROTORS):
@@ -853,7 +861,8 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         df = lam * mg * (sc[base + B_BASIS + N_IN * i] * c1
                          + sc[base + B_BASIS + N_IN * i + 1] * c2)
         if d > 1e-9:
-            t_lo = max(t_lo, -df / d)
+            if _in_pair(sc, base, i):
+                t_lo = max(t_lo, -df / d)
             t_hi = min(t_hi, (vp[V_B + i] * omax * omax - df) / d)
     thrust = min(t_hi, max(t_lo, thrust))
     for i in range(N_ROTORS):
