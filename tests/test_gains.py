@@ -65,6 +65,9 @@ def test_partial_loss_limit_is_zero_for_a_vehicle_without_headroom():
     # Hover at 95 % of the top speed: beyond the 90 % headroom, nothing to re-weight.
     slow = dataclasses.replace(v, speed_max_rad_s=float(max(v.hover_speeds)) / 0.95)
     assert G.partial_loss_limit(slow) == 0.0
+    # No partial mode: every isolation is a lost rotor, so no onset mean is needed.
+    assert G.onset_samples(slow, 0.01, 1e-3) == 0
+    assert G.rate_detector(slow, 0.01, 1e-3).onset_samples == 0
 
 
 def test_rate_detector_rule_overrides_the_base_kind_and_time_constant():
