@@ -39,6 +39,7 @@ from quadftc.fdi.detection import (
     DS_ONSET_SUM,
     DS_RATE,
     DS_RAW,
+    DS_STEP,
     DS_TIME,
     MAX_ONSET_SAMPLES,
     N_DET_STATE,
@@ -168,15 +169,16 @@ def test_loss_estimate_recovers_a_constructed_loss():
             assert ds[DS_EST + k] == pytest.approx(s, rel=1e-6)
 
 
-def test_onset_mean_is_the_mean_since_isolation_and_counts_after_onset_samples():
+def test_onset_mean_is_the_mean_since_isolation_and_its_step_counts_after_onset_samples():
     """The onset mean sums the isolated rotor's per-tick fractions from the isolation tick on;
-    loss_estimate takes it (if larger than the low-pass estimate) only once it holds
-    onset_samples samples, and only for the isolated rotor."""
+    at onset_samples samples it is held as the step. loss_estimate gives the low-pass
+    estimate until then, then the step, unless the low-pass estimate exceeds the step by
+    onset_margin; only for the isolated rotor."""
     v = preset("physical")
     vp, w = v.pack(), v.hover_speeds
     thrust = v.thrust_coefficients * w**2
     tau = v.torque_per_thrust()
-    dc = DetectorConfig(est_tau=0.01, onset_samples=3).pack()
+    dc = DetectorConfig(est_tau=0.01, onset_samples=3, onset_margin=0.2).pack()
     k = 2  # rotor 2 (1-based)
     fractions = (0.9, 1.1, 0.7, 1.2)
     ds = np.zeros(N_DET_STATE)
@@ -186,14 +188,20 @@ def test_onset_mean_is_the_mean_since_isolation_and_counts_after_onset_samples()
         assert ds[DS_RAW + k - 1] == pytest.approx(s, rel=1e-9)
         if i == 0:
             ds[DS_DETECTED], ds[DS_MOTOR] = 1.0, float(k)
-            start_onset(ds, k)
+            start_onset(ds, k, dc)
         n = i + 1
         assert ds[DS_ONSET_N] == n
         assert ds[DS_ONSET_SUM] / n == pytest.approx(np.mean(fractions[:n]), rel=1e-9)
-        want = max(ds[DS_EST + k - 1], np.mean(fractions[:n])) if n >= 3 else ds[DS_EST + k - 1]
+        step = np.mean(fractions[:3])  # held from the third sample on
+        want = step if n >= 3 else ds[DS_EST + k - 1]
         assert loss_estimate(ds, k, dc) == pytest.approx(want, rel=1e-12)
         assert ds[DS_EST + k - 1] < 0.5  # the low-pass estimate lags (a = 1/11 a tick)
         assert loss_estimate(ds, 1, dc) == ds[DS_EST]  # not the isolated rotor
+    assert ds[DS_STEP] == pytest.approx(0.9, rel=1e-12)
+    # The low-pass estimate overrides the step only beyond the margin (the loss has grown).
+    for low, want in ((0.9 + 0.19, 0.9), (0.9 + 0.21, 0.9 + 0.21), (0.3, 0.9)):
+        ds[DS_EST + k - 1] = low
+        assert loss_estimate(ds, k, dc) == pytest.approx(want, rel=1e-12), low
     off = DetectorConfig(est_tau=0.01, onset_samples=0).pack()
     assert loss_estimate(ds, k, off) == ds[DS_EST + k - 1]
 
@@ -214,6 +222,7 @@ def test_onset_samples_follows_its_rule():
             assert z_sigma_1 / n <= margin * (1 + 1e-12), (name, sigma, dt)
             assert n == 1 or z_sigma_1 / (n - 1) > margin, (name, sigma, dt)
             assert rate_detector(v, sigma, dt).onset_samples == n
+            assert rate_detector(v, sigma, dt).onset_margin == pytest.approx(margin, rel=1e-12)
         assert onset_samples(v, 0.0, 1e-3) == 1
     assert onset_samples(preset("physical"), 0.01, 1e-3) == 3
     # A gyro this noisy would need more samples than the bound: the bound (no faster than

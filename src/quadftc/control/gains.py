@@ -71,7 +71,16 @@ def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,
     sigma_s = float(np.max(sigma_a / (hover * g)))
     return replace(base, kind="rate", rate_tau=tau,
                    loss_threshold=float(min(1.0, max(LOSS_FLOOR, RATE_Z * sigma_s))),
-                   onset_samples=onset_samples(v, gyro_noise_rad_s, dt))
+                   onset_samples=onset_samples(v, gyro_noise_rad_s, dt),
+                   onset_margin=onset_margin(v))
+
+
+def onset_margin(v: Vehicle) -> float:
+    """m = min(L, 1 - L) / 2: half the distance from the partial-loss limit L to the nearer
+    end. The step (quadftc.fdi.detection) is known to m / ONSET_Z (onset_samples); the
+    low-pass estimate overrides it only beyond m."""
+    limit = partial_loss_limit(v)
+    return 0.5 * min(limit, 1.0 - limit)
 
 
 def onset_samples(v: Vehicle, gyro_noise_rad_s: float, dt: float) -> int:
@@ -89,8 +98,7 @@ def onset_samples(v: Vehicle, gyro_noise_rad_s: float, dt: float) -> int:
                        axis=1)
     hover = v.thrust_coefficients * v.hover_speeds**2
     sigma_1 = float(np.max(np.sqrt(2.0) * gyro_noise_rad_s / (dt * hover * g)))
-    limit = partial_loss_limit(v)
-    margin = 0.5 * min(limit, 1.0 - limit)
+    margin = onset_margin(v)
     if margin <= 0.0:
         return 0  # no partial mode to escalate from, or none to stay in
     n = np.ceil(ONSET_Z * sigma_1 / margin)

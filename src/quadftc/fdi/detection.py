@@ -45,17 +45,18 @@ from .._schema import bounds, frozen
 from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
 (D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
- D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM, D_ONSET) = range(12)
-N_DETECTOR = 12
+ D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM, D_ONSET, D_ONSET_MARGIN) = range(13)
+N_DETECTOR = 13
 DETECTOR_KINDS = {"paper": 0, "rate": 1}
 KIND_RATE = DETECTOR_KINDS["rate"]
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
 # (0 none), lost-thrust estimates of rotors 1-4, estimate of the isolated rotor at
 # isolation, filtered rate innovation (3), filtered modelled angular acceleration (3) and
-# its rate of change (3), the last per-tick lost fractions (4), the onset sum and count.
+# its rate of change (3), the last per-tick lost fractions (4), the onset sum and count,
+# and the onset mean as it counted (the step).
 (DS_COUNT, DS_DETECTED, DS_TIME, DS_MOTOR, DS_EST, DS_SEVERITY, DS_RATE, DS_MODEL, DS_JERK,
- DS_RAW, DS_ONSET_SUM, DS_ONSET_N) = (0, 1, 2, 3, 4, 8, 9, 12, 15, 18, 22, 23)
-N_DET_STATE = 24
+ DS_RAW, DS_ONSET_SUM, DS_ONSET_N, DS_STEP) = (0, 1, 2, 3, 4, 8, 9, 12, 15, 18, 22, 23, 24)
+N_DET_STATE = 25
 NO_MOTOR = 0
 MIN_THRUST_N = 1e-9  # below this a rotor carries nothing to lose
 MAX_ONSET_SAMPLES = 10_000  # an onset mean longer than this is no faster than est_tau
@@ -78,9 +79,10 @@ class DetectorConfig:
     a rotor a few per cent weaker than modelled raised an alarm at the first tick in 1 of
     1,000 flights with parameter uncertainty).
     Both: persistence [samples]; est_tau [s] of the lost-thrust estimate; onset_samples:
-    0 = off, n >= 1 = the mean of the isolated rotor's lost fractions since isolation counts
-    as its estimate once it holds n samples (quadftc.control.gains.rate_detector derives n
-    from the gyro noise and the partial-loss limit).
+    0 = off, n >= 1 = the mean of the isolated rotor's lost fractions over its first n
+    samples from isolation (the step) is its estimate from then on, unless the low-pass
+    estimate passes it by onset_margin (the loss has grown since); quadftc.control.gains.
+    rate_detector derives both from the gyro noise and the partial-loss limit.
     """
 
     sigma_phi: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
@@ -95,13 +97,14 @@ class DetectorConfig:
     model_uncertainty: Annotated[float, bounds(0.0, 1.0)] = 0.15
     arm_s: Annotated[float, bounds(0.0, 1e5)] = 1.0
     onset_samples: Annotated[int, bounds(0, MAX_ONSET_SAMPLES)] = 0
+    onset_margin: Annotated[float, bounds(0.0, 1.0)] = 0.0
 
     def pack(self) -> np.ndarray:
         return np.array(
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
              self.est_tau, self.confirm, DETECTOR_KINDS[self.kind], self.rate_tau,
              self.loss_threshold, self.model_uncertainty, self.arm_s,
-             float(self.onset_samples)]
+             float(self.onset_samples), self.onset_margin]
         )
 
 
@@ -176,13 +179,22 @@ def estimate_loss(ds, innov, rotor, vp, dc, dt):
     if k > NO_MOTOR and ds[DS_ONSET_N] > 0.0:
         ds[DS_ONSET_SUM] += ds[DS_RAW + k - 1]
         ds[DS_ONSET_N] += 1.0
+        _hold_step(ds, dc)
 
 
 @jit_inline
-def start_onset(ds, k):
+def _hold_step(ds, dc):
+    """The onset mean as it reaches onset_samples samples is the step: held from then on."""
+    if ds[DS_ONSET_N] == dc[D_ONSET]:
+        ds[DS_STEP] = ds[DS_ONSET_SUM] / ds[DS_ONSET_N]
+
+
+@jit_inline
+def start_onset(ds, k, dc):
     """Rotor k (1-4) isolated: its onset mean starts from this tick's lost fraction."""
     ds[DS_ONSET_SUM] = ds[DS_RAW + k - 1]
     ds[DS_ONSET_N] = 1.0
+    _hold_step(ds, dc)
 
 
 @jit_inline
@@ -193,13 +205,15 @@ def onset_ready(ds, dc):
 
 @jit_inline
 def loss_estimate(ds, k, dc):
-    """The lost fraction of rotor k (1-4) the supervisor acts on: the low-pass estimate, or
-    the onset mean once it holds onset_samples samples if that is larger (a step loss shows
-    there first; a degrading one in the low-pass estimate)."""
+    """The lost fraction of rotor k (1-4) the supervisor acts on: the low-pass estimate
+    until the step (the onset mean over onset_samples samples) is known; then the step,
+    unless the low-pass estimate exceeds it by onset_margin (the loss has grown since: a
+    degrading rotor, a motor spinning down). A step loss shows in the step first; a
+    transient of the flight within the margin moves nothing."""
     est = ds[DS_EST + k - 1]
-    n = ds[DS_ONSET_N]
-    if dc[D_ONSET] >= 1.0 and n >= dc[D_ONSET] and int(ds[DS_MOTOR]) == k:
-        est = max(est, ds[DS_ONSET_SUM] / n)
+    if (dc[D_ONSET] >= 1.0 and ds[DS_ONSET_N] >= dc[D_ONSET]
+            and int(ds[DS_MOTOR]) == k and est < ds[DS_STEP] + dc[D_ONSET_MARGIN]):
+        est = ds[DS_STEP]
     return est
 
 
@@ -242,7 +256,7 @@ def rate_detector_step(ds, rotor, t, dc, vp):
             ds[DS_TIME] = t
             ds[DS_MOTOR] = float(k_best)
             ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k_best - 1]))
-            start_onset(ds, k_best)
+            start_onset(ds, k_best, dc)
     else:
         ds[DS_COUNT] = 0.0
 
@@ -277,4 +291,4 @@ def detector_step(ds, r1, r2, rotor, t, dc, vp):
         ds[DS_MOTOR] = float(k)
         if k > NO_MOTOR:
             ds[DS_SEVERITY] = min(1.0, max(0.0, ds[DS_EST + k - 1]))
-            start_onset(ds, k)
+            start_onset(ds, k, dc)
