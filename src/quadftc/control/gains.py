@@ -30,7 +30,7 @@ import numpy as np
 from .._schema import replace
 from ..fdi.detection import MAX_ONSET_SAMPLES, DetectorConfig
 from ..fdi.observer import ObserverConfig
-from ..plant.vehicle import Vehicle, preset
+from ..plant.vehicle import N_ROTORS, Vehicle, preset
 from .mssc import MSSCConfig
 from .spinning import SpinConfig
 
@@ -55,7 +55,8 @@ ONSET_Z = 3.0  # onset mean: standard deviations between it and the partial limi
 def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,
                   base: DetectorConfig | None = None) -> DetectorConfig:
     """The rate detector for vehicle v, white gyro noise gyro_noise_rad_s [rad/s] and tick
-    dt [s]: rate_tau = RATE_TAU_S, and loss_threshold = max(LOSS_FLOOR, RATE_Z sigma_s).
+    dt [s]: rate_tau = RATE_TAU_S, loss_threshold = max(LOSS_FLOOR, RATE_Z sigma_s), and
+    onset_samples and onset_margin by their rules (below).
 
     sigma_s is the standard deviation of the lost fraction the noise alone gives: the
     differenced gyro noise, low-pass filtered with a = dt / (tau + dt), has the standard
@@ -91,13 +92,12 @@ def onset_samples(v: Vehicle, gyro_noise_rad_s: float, dt: float) -> int:
     deviations to spare.
 
     The mean of n per-tick lost fractions is the rate change over n ticks: its noise is
-    sigma_n = sqrt(2) sigma / (n dt T_hover |g_k,xy|) (the estimate projects on roll and
-    pitch only), the largest over rotors. At most MAX_ONSET_SAMPLES.
+    sigma_n = sqrt(2) sigma / (n dt a_k), a_k = T_hover |g_k,xy| the roll-pitch acceleration
+    of the loss (Vehicle.loss_tilt_acceleration; the estimate projects on roll and pitch
+    only), the largest over rotors. At most MAX_ONSET_SAMPLES.
     """
-    g = np.linalg.norm((v.torque_per_thrust() @ np.linalg.inv(v.inertia_matrix).T)[:, :2],
-                       axis=1)
-    hover = v.thrust_coefficients * v.hover_speeds**2
-    sigma_1 = float(np.max(np.sqrt(2.0) * gyro_noise_rad_s / (dt * hover * g)))
+    a = min(v.loss_tilt_acceleration(k) for k in range(1, N_ROTORS + 1))
+    sigma_1 = float(np.sqrt(2.0) * gyro_noise_rad_s / (dt * a))
     margin = onset_margin(v)
     if margin <= 0.0:
         return 0  # no partial mode to escalate from, or none to stay in
