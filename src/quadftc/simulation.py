@@ -589,11 +589,11 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         if new_mode > MODE_PARTIAL:
             # Partial loss: re-weight with the lost-thrust estimate, averaged over
             # PARTIAL_AVG_S once the switch is made (it keeps refining).
+            # It starts, and restarts once when the step is known, from the supervisor's
+            # estimate (loss_estimate).
             k = new_mode - MODE_PARTIAL
-            if mode != new_mode:
+            if mode != new_mode or onset_ready(ds, det):
                 loss_avg = loss_estimate(ds, k, det)
-            elif onset_ready(ds, det):
-                loss_avg = loss_estimate(ds, k, det)  # the onset mean, once, as it counts
             loss_avg += dt / PARTIAL_AVG_S * (ds[DS_EST + k - 1] - loss_avg)
             reweight(A, k, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
         elif new_mode != mode and is_lost_mode(new_mode):
