@@ -29,9 +29,10 @@ projection restricted to roll and pitch, low-pass filtered over est_tau. At isol
 estimate of the isolated rotor tells a partial loss from a complete one. Beside it, the
 onset mean: the mean of the isolated rotor's per-tick fractions since isolation. A loss
 is a step, so this mean is its least-squares size, and its noise falls as 1/n (the
-differenced gyro noise telescopes: the mean of n samples is the rate change over n ticks);
-once it holds onset_samples samples it counts as the estimate too (loss_estimate), so a
-complete loss is told from a partial one within a few ticks instead of est_tau's ~11 ms.
+differenced gyro noise telescopes: the mean of n samples is the rate change over n ticks).
+At onset_samples samples it is held as the step, which the supervisor acts on from then on
+unless the low-pass estimate exceeds it by onset_margin (loss_estimate): a complete loss is
+told from a partial one within a few ticks instead of est_tau's ~11 ms.
 """
 
 from __future__ import annotations
