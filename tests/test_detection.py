@@ -209,8 +209,9 @@ def test_onset_mean_is_the_mean_since_isolation_and_its_step_counts_after_onset_
 def test_onset_samples_follows_its_rule():
     """onset_samples: the fewest n with ONSET_Z sqrt(2) sigma / (n dt a_k) <= min(L, 1 - L) / 2,
     a_k the tilt acceleration of losing rotor k in the hover (Vehicle.loss_tilt_acceleration,
-    computed apart), L the partial-loss limit. Hand-checked on `physical`: a = 90.1 rad/s^2,
-    L = 0.665, sigma 0.01 rad/s at 1 kHz: 3 sqrt(2) 10 / 90.1 / 0.168 = 2.8, so 3."""
+    tested on its own in test_vehicle), L the partial-loss limit: the fewest, not just one
+    that passes. Hand-checked on `physical`: a = 90.1 rad/s^2, L = 0.665, sigma 0.01 rad/s at
+    1 kHz: 3 sqrt(2) 10 / 90.1 / 0.168 = 2.8, so 3."""
     for name in ("physical", "x450", "x500", "crazyflie", "paper"):
         v = preset(name)
         a = min(v.loss_tilt_acceleration(k) for k in range(1, 5))
@@ -251,18 +252,24 @@ def test_a_complete_loss_is_told_within_onset_samples_ticks():
         assert lost[1] >= 0.010, (k, lost)
 
 
+def _partial_losses(fraction: float, seeds: int, duration: float) -> tuple[float, list[dict]]:
+    """`physical`, rate detector with noise, instant switch: every motor loses `fraction` of
+    the partial limit at 22 s, for each of `seeds` seeds; (the loss, the flights' metrics)."""
+    v = preset("physical")
+    sev = round(fraction * partial_loss_limit(v), 2)
+    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=duration,
+                               log_every=0, scheme="spin")
+    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, sev), seed=s)
+                           for k in range(1, 5) for s in range(seeds)])
+    return sev, [r.metrics for r in runs]
+
+
 def test_a_partial_loss_of_half_the_limit_stays_partial():
     """The onset mean must not turn a partial loss into a lost rotor: a loss of half the
     partial limit (0.33 on `physical`), every motor, eight noise seeds: all re-weight
     (mode 'partly lost') and the estimate reads the loss within 0.05."""
-    v = preset("physical")
-    sev = round(0.5 * partial_loss_limit(v), 2)
-    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=23.0,
-                               log_every=0, scheme="spin")
-    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, sev), seed=s)
-                           for k in range(1, 5) for s in range(8)])
-    for r in runs:
-        m = r.metrics
+    sev, flights = _partial_losses(0.5, 8, 23.0)
+    for m in flights:
         assert m["mode_after_switch"] == f"motor {m['fault_motor']} partly lost (re-weighted " \
             "allocation)", m
         assert abs(m["estimated_loss"] - sev) <= 0.05
@@ -275,14 +282,8 @@ def test_a_partial_loss_near_the_limit_is_re_weighted_from_the_onset_mean():
     (measured RMSE after at most 0.034 m). Before, 12 of these 20 escalated to a lost rotor
     (the low-pass estimate read the under-compensated transient, mean 0.62), and at 0.60 8 of
     20 were lost."""
-    v = preset("physical")
-    sev = round(0.8 * partial_loss_limit(v), 2)
-    scn = PHYSICAL_STUDY.with_(detector=rate_detector(v, 0.01, 1e-3), duration=30.0,
-                               log_every=0, scheme="spin")
-    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, sev), seed=s)
-                           for k in range(1, 5) for s in range(5)])
-    for r in runs:
-        m = r.metrics
+    sev, flights = _partial_losses(0.8, 5, 30.0)
+    for m in flights:
         assert "partly lost" in m["mode_after_switch"] and not m["crashed"], m
         assert m["rmse_post_fault_m"] <= 0.05
         assert abs(m["estimated_loss"] - sev) <= 0.05

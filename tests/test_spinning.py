@@ -416,19 +416,15 @@ def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
     a 0.4 m climb). The floor now binds the pair only. x450, every motor, instant switch,
     rate detector with noise: after the first second the pair stays below 75 % of top speed
     (measured at most 890 of 1436 rad/s) and the height error below 0.05 m (measured 0.010)."""
-    from quadftc import ObserverConfig, Scenario, SensorConfig, load_path
-    from quadftc.control.gains import detector_for, mssc_for, observer_for
-    from quadftc.fdi.detection import DetectorConfig
+    from quadftc import load_path
+    from quadftc.studies.envelope import envelope_scenarios
 
-    v = preset("x450")
-    sensors = SensorConfig(angle_noise_rad=0.002, rate_noise_rad_s=0.01,
-                           gyro_range_deg_s=2000.0)
-    base = Scenario(plant=v, sensors=sensors, scheme="spin", path=load_path("paper"),
-                    log_every=1, seed=1, duration=25.0, mssc=mssc_for(v, robust=True),
-                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()))
-    for k in range(1, 5):
-        r = simulate(base.with_(faults=Fault(k, 15.0)))
+    v = preset("x450")  # the envelope's setting: rate detector, noise, the rules' gains
+    scenarios = envelope_scenarios(v, load_path("paper"), [0.0], [15.0])
+    assert [scn.faults[0].motor for scn in scenarios] == [1, 2, 3, 4]
+    for scn in scenarios:
+        k = scn.faults[0].motor
+        r = simulate(scn.with_(log_every=1))
         s = r.series
         after = s["t_s"] >= 16.0
         pair = [j for j in range(1, 5) if j not in (k, v.opposite(k))]
