@@ -3,9 +3,10 @@ settings, and what the rules give elsewhere."""
 
 import dataclasses
 
+import numpy as np
 import pytest
 
-from quadftc import preset
+from quadftc import Rotor, Scenario, SensorConfig, Vehicle, load_path, preset, simulate
 from quadftc.control import gains as G
 from quadftc.control.mssc import MSSCConfig
 from quadftc.fdi.detection import DetectorConfig
@@ -73,3 +74,67 @@ def test_partial_loss_limit_is_zero_for_a_vehicle_without_headroom():
 def test_rate_detector_rule_overrides_the_base_kind_and_time_constant():
     d = G.rate_detector(X450, 0.01, 1e-3, DetectorConfig(kind="paper", rate_tau=0.01))
     assert d.kind == "rate" and d.rate_tau == G.RATE_TAU_S
+
+
+def _x_vehicle(name, mass, inertia, arm, kf, km, jr, tau, omax):
+    a = arm / np.sqrt(2.0)
+    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
+              Rotor((-a, -a), "cw"))
+    return Vehicle(name=name, mass_kg=mass, inertia_kg_m2=inertia, thrust_coefficient=kf,
+                   drag_torque_coefficient=km, rotor_inertia_kg_m2=jr, motor_time_constant_s=tau,
+                   speed_max_rad_s=omax, rotors=rotors, translational_drag_n_s_m=(0.05, 0.05, 0.08),
+                   rotational_drag_n_m_s=(5e-4, 5e-4, 5e-4), rotor_reaction_torque=True)
+
+
+# Not presets: a 5-inch racer (thrust-to-weight 5, 15 ms motors) and a 3.8 kg vehicle with
+# 14 ms motors and thrust-to-weight 2.3 (vehicles a random sweep lost on the paper's path).
+RACER = _x_vehicle("racer", 0.6, (0.0025, 0.0025, 0.0045), 0.1103, 8.2e-7, 1.2e-8, 3e-6,
+                   0.015, 3000.0)
+HEAVY = _x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 2.29e-8,
+                   8e-5, 0.0141, 2911.0)
+
+
+def test_mssc_rule_bounds_the_desired_rates_by_the_rotors_authority():
+    for v in (X450, RACER, HEAVY):
+        a = v.hover_angular_acceleration
+        assert G.mssc_gains(v).accel_limit == pytest.approx(tuple(a), rel=1e-12)
+    assert G.physical_robust_mssc().accel_limit == (0.0, 0.0, 0.0)  # the report's setting
+    assert MSSCConfig().accel_limit == (0.0, 0.0, 0.0)  # the paper's
+
+
+def test_attitude_gain_cap_binds_only_where_the_rotors_cannot_brake_the_tilt():
+    """k1 <= sqrt(min(a_x, a_y) / theta_max): the heavy vehicle (a = 56 rad/s^2, k1 from its
+    motors 15.96 1/s) is capped at 10.3 1/s, k3 and k4 following k1; the x450 and the racer
+    keep 3 k2 / 10."""
+    h = G.mssc_gains(HEAVY)
+    a = HEAVY.hover_angular_acceleration
+    cap = np.sqrt(min(a[0], a[1]) / np.radians(30.0))
+    assert cap == pytest.approx(10.33, abs=0.01) and 0.3 * h.k2 == pytest.approx(15.96, abs=0.01)
+    assert h.k1 == pytest.approx(cap, rel=1e-12)
+    assert (h.k3, h.k4) == pytest.approx((cap / 4, 2 * cap / 3), rel=1e-12)
+    for v in (X450, RACER):
+        m = G.mssc_gains(v)
+        assert m.k1 == pytest.approx(0.3 * m.k2, rel=1e-12)
+        assert m.k1 < G.attitude_gain_limit(v)
+
+
+def _paper_path_flight(v, mssc):
+    sensors = SensorConfig(angle_noise_rad=0.002, rate_noise_rad_s=0.01, gyro_range_deg_s=2000.0)
+    return simulate(Scenario(plant=v, path=load_path("paper"), sensors=sensors, scheme="mssc",
+                             mssc=mssc, duration=14.0, log_every=0, seed=1)).metrics
+
+
+@pytest.mark.parametrize("v", [RACER, HEAVY], ids=["racer", "heavy"])
+def test_the_paper_paths_velocity_step_is_flown_within_the_tilt_limit(v):
+    """The paper's path steps its velocity at 10 s. Without the rate limit and the k1 cap the
+    MSSC answers with bang-bang torques and both vehicles flip (the premise); with the rules
+    they fly it within the 30 degree tilt limit."""
+    rule = G.mssc_gains(v)
+    km = min(v.km_up, v.km_down)
+    plain = dataclasses.replace(rule, k1=0.225 * km, k3=0.05625 * km, k4=0.15 * km,
+                                accel_limit=(0.0, 0.0, 0.0))
+    m = _paper_path_flight(v, plain)
+    assert m["crashed"] and m["flip_time_s"] is not None and m["flip_time_s"] > 10.0
+    m = _paper_path_flight(v, rule)
+    assert not m["crashed"] and m["flip_time_s"] is None
+    assert m["max_tilt_deg"] < 30.0 and m["rmse_pre_fault_m"] < 0.02

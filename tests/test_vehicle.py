@@ -324,3 +324,37 @@ def test_loss_tilt_acceleration_is_what_the_plant_does_in_its_first_instant(name
             assert v.loss_tilt_acceleration(k) == pytest.approx(got[-1], rel=1e-12, abs=1e-9)
         assert min(got) > 10.0  # a real tip, not a zero that agrees with a zero
     assert len({round(a, 6) for a in got}) > 1  # the asymmetric vehicle's motors differ
+
+
+@pytest.mark.parametrize("name", ["paper", "physical", "crazyflie", "x450", "x500"])
+def test_hover_angular_acceleration_through_the_mixer(name):
+    """Independent route: per axis, move each rotor by its headroom towards that axis's
+    torque (the mixer's row sign), take Eq. (14)'s wrench and divide by the inertia."""
+    v = preset(name)
+    s = v.hover_squared_speeds
+    room = np.minimum(s - v.speed_min_rad_s ** 2, v.speed_max_rad_s ** 2 - s)  # in O^2
+    for axis in range(3):
+        step = np.sign(v.mixer[1 + axis]) * room
+        wrench = v.mixer @ (s + step)
+        assert wrench[1 + axis] / v.inertia_kg_m2[axis] == pytest.approx(
+            v.hover_angular_acceleration[axis], rel=1e-12)
+
+
+def test_hover_angular_acceleration_by_hand_on_physical():
+    """'+', two rotors 0.17 m out on each roll/pitch axis, down-limited (hover thrust far
+    below top thrust): 2 l (m g / 4) / I."""
+    v = preset("physical")
+    t_hover = v.mass_kg * v.gravity_m_s2 / 4
+    assert v.speed_max_rad_s ** 2 * v.thrust_coefficient > 2 * t_hover
+    a = v.hover_angular_acceleration
+    assert a[0] == pytest.approx(2 * 0.17 * t_hover / v.inertia_kg_m2[0], rel=1e-12)
+    assert a[1] == pytest.approx(2 * 0.17 * t_hover / v.inertia_kg_m2[1], rel=1e-12)
+
+
+def test_hover_angular_acceleration_shrinks_with_a_speed_floor_and_a_low_top_speed():
+    v = x_quad()
+    a0 = v.hover_angular_acceleration
+    floor = v.with_(speed_min_rad_s=0.5 * v.hover_speed).hover_angular_acceleration
+    np.testing.assert_allclose(floor, 0.75 * a0, rtol=1e-9)  # room O_h^2 - O_min^2 = 3/4
+    tight = v.with_(speed_max_rad_s=1.05 * v.hover_speeds.max())
+    assert np.all(tight.hover_angular_acceleration < 0.2 * a0)

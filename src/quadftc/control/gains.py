@@ -119,18 +119,32 @@ def motor_bandwidth(v: Vehicle) -> float:
     return min(v.km_up, v.km_down)
 
 
-def _mssc(k2: float, tau: float, form: Literal["paper", "tracking"]) -> MSSCConfig:
-    k1 = ATTITUDE_OVER_RATE[0] * k2 / ATTITUDE_OVER_RATE[1]
+def _mssc(k2: float, tau: float, form: Literal["paper", "tracking"],
+          accel_limit: tuple[float, float, float] = (0.0, 0.0, 0.0),
+          k1_max: float = np.inf) -> MSSCConfig:
+    k1 = min(ATTITUDE_OVER_RATE[0] * k2 / ATTITUDE_OVER_RATE[1], k1_max)
     return MSSCConfig(k1=k1, k2=k2, k3=POSITION_OVER_ATTITUDE[0] * k1 / POSITION_OVER_ATTITUDE[1],
                       k4=VELOCITY_OVER_ATTITUDE[0] * k1 / VELOCITY_OVER_ATTITUDE[1],
-                      boundary=BOUNDARY, deriv_tau=tau, form=form)
+                      boundary=BOUNDARY, deriv_tau=tau, form=form, accel_limit=accel_limit)
 
 
 def mssc_gains(v: Vehicle, form: Literal["paper", "tracking"] = "tracking") -> MSSCConfig:
     """The robust MSSC for vehicle v (filtered derivatives, boundary layer), gains from its
-    motor bandwidth K_m; form 'tracking' (default) or 'paper'."""
+    motor bandwidth K_m, k1 at most attitude_gain_limit, the desired rates' derivative
+    bounded by the angular acceleration its rotors give from the hover
+    (Vehicle.hover_angular_acceleration); form 'tracking' (default) or 'paper'."""
     km = motor_bandwidth(v)
-    return _mssc(RATE_OVER_MOTOR[0] * km / RATE_OVER_MOTOR[1], 1.0 / km, form)
+    a = v.hover_angular_acceleration
+    return _mssc(RATE_OVER_MOTOR[0] * km / RATE_OVER_MOTOR[1], 1.0 / km, form,
+                 (float(a[0]), float(a[1]), float(a[2])), attitude_gain_limit(v))
+
+
+def attitude_gain_limit(v: Vehicle) -> float:
+    """The largest k1 [1/s] whose exponential answer to a tilt error of v.tilt_max_deg
+    decelerates at most as fast as the rotors can turn the body from the hover: k1^2
+    theta_max <= min(a_x, a_y), a = Vehicle.hover_angular_acceleration."""
+    a = v.hover_angular_acceleration
+    return float(np.sqrt(min(a[0], a[1]) / np.radians(v.tilt_max_deg)))
 
 
 def physical_robust_mssc() -> MSSCConfig:

@@ -40,8 +40,9 @@ from ..plant.sensors import wrap_angle
 from ..plant.vehicle import V_G, V_I, V_M
 
 # Packed MSSC config.
-(C_K1, C_K2, C_K3, C_K4, C_RHO1, C_RHO2, C_RHO3, C_RHO4, C_BOUNDARY, C_TAU, C_FORM) = range(11)
-N_MSSC = 11
+(C_K1, C_K2, C_K3, C_K4, C_RHO1, C_RHO2, C_RHO3, C_RHO4, C_BOUNDARY, C_TAU, C_FORM,
+ C_ACC_MAX) = range(12)  # C_ACC_MAX: 3 slots (p, q, r)
+N_MSSC = 14
 FORMS = {"paper": 0.0, "tracking": 1.0}
 
 # Controller state slots.
@@ -88,6 +89,7 @@ def max_b1_norm(phi_max: float = TABLE2.phi, theta_max: float = TABLE2.theta, n:
 
 Gain = Annotated[float, bounds(gt=0.0, le=1e3)]
 Small = Annotated[float, bounds(0.0, 1e3)]
+Accel = Annotated[float, bounds(0.0, 1e6)]  # rad/s^2, 0 = no limit
 
 
 @frozen
@@ -102,8 +104,10 @@ class MSSCConfig:
     signals, the drag-free Eq. 8) or 'tracking' (quadftc's tracking form, docs/gains.md: the
     desired body velocity of Eq. 26-27 and the desired angles of Eq. 29 differentiated with
     the path's own velocity, acceleration and jerk instead of by differences, and the
-    vehicle's translational drag in the model it inverts). quadftc.control.gains gives all
-    of them from a vehicle's parameters.
+    vehicle's translational drag in the model it inverts). accel_limit [rad/s^2] (p, q, r):
+    bound on the derivative of Eq. (25)'s filtered desired rates x2d (a command filter's
+    rate limit; 0 = none, the paper). quadftc.control.gains gives all of them from a
+    vehicle's parameters.
     """
 
     k1: Gain = 8.0
@@ -117,6 +121,7 @@ class MSSCConfig:
     boundary: Annotated[float, bounds(0.0, 100.0)] = 0.0
     deriv_tau: Annotated[float, bounds(0.0, 10.0)] = 0.0
     form: Literal["paper", "tracking"] = "paper"
+    accel_limit: tuple[Accel, Accel, Accel] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         # Theorem 2, Eq. (30)-(32): V2' < 0 needs k1 k2 >= ||B1||^2 / 4 over the
@@ -131,7 +136,7 @@ class MSSCConfig:
     def pack(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.rho1, self.rho2, self.rho3,
                          self.rho4, self.boundary, self.deriv_tau,
-                         FORMS[self.form]], dtype=np.float64)
+                         FORMS[self.form], *self.accel_limit], dtype=np.float64)
 
 
 @jit_inline
@@ -172,6 +177,18 @@ def desired_rate(cs, k, value, tau, dt, first):
         z = value
     cs[k] = z
     return z, (z - prev) / dt
+
+
+@jit_inline
+def _rate_limited(cs, k, z, z_dot, limit, dt):
+    """The filtered desired rate z of `desired_rate` with its derivative bounded by limit
+    [rad/s^2] (a command filter's rate limit): cs[k] - z_dot dt is z(n-1)."""
+    if abs(z_dot) <= limit:
+        return z, z_dot
+    zd = limit if z_dot > 0.0 else -limit
+    z = z - (z_dot - zd) * dt
+    cs[k] = z
+    return z, zd
 
 
 @jit_inline
@@ -284,6 +301,9 @@ def mssc_control(y, ref, rotor, vp, cc, cs, dt, R, W, wk, u):
     for i in range(6):
         wk[W_X2D + i], wk[W_X2D_DOT + i] = desired_rate(cs, CS_X2D + i, wk[W_X2D_RAW + i], tau,
                                                         dt, first)
+        if i >= 3 and cc[C_ACC_MAX + i - 3] > 0.0:  # the rates' command filter
+            wk[W_X2D + i], wk[W_X2D_DOT + i] = _rate_limited(
+                cs, CS_X2D + i, wk[W_X2D + i], wk[W_X2D_DOT + i], cc[C_ACC_MAX + i - 3], dt)
 
     # Eq. (23): f2 of the body-frame model (Eq. 8) without inputs.
     _, _, f2w = body_velocity_model(uu, vv, ww, pr, qr, rr, sf, cf, st, ct, 0.0, drag, vp)
