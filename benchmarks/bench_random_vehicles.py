@@ -1,6 +1,7 @@
 """Random quadrotors that are not presets, through the package's rules: healthy flights on
 five paths (does the MSSC of docs/gains.md fly them?) and every motor lost at 22 s on the
-paper's path (does the spinning recovery keep them, RMSE after the loss <= 0.1 m?).
+paper's path 1 m up and in a hover 10 m up (does the spinning recovery keep them, RMSE after
+the loss <= 0.1 m?), by thrust-to-weight ratio.
 
 Vehicles: mass log-uniform 30 g - 5 kg, arm ~ mass^(1/3), X, '+' and stretched frames,
 thrust-to-weight 1.8-5.5, motor time constants 10-80 ms, yaw drag and rotor inertia scaled
@@ -17,7 +18,16 @@ import warnings
 
 import numpy as np
 
-from quadftc import Fault, ObserverConfig, Rotor, Scenario, Vehicle, load_path, simulate_batch
+from quadftc import (
+    Fault,
+    HoverPath,
+    ObserverConfig,
+    Rotor,
+    Scenario,
+    Vehicle,
+    load_path,
+    simulate_batch,
+)
 from quadftc.control.gains import detector_for, mssc_for, observer_for
 from quadftc.fdi.detection import DetectorConfig
 from quadftc.studies.envelope import SENSORS
@@ -83,23 +93,34 @@ def main(seed: int, n: int) -> None:
             bad.append(f"{s.plant.name}: {m['crash_reason'] or 'rmse'}")
     print(f"healthy, five paths: {len(bad)} of {len(healthy)} flights flip or RMSE > 0.05 m",
           bad)
-    faulty = [setting(v, "paper").with_(faults=(Fault(k, 22.0),), duration=32.0)
-              for v in vehicles for k in (1, 2, 3, 4)]
-    lost = met = 0
-    per: dict[str, list[int]] = {}
-    for s, r in zip(faulty, simulate_batch(faulty), strict=True):
-        m = r.metrics
-        row = per.setdefault(s.plant.name, [0, 0])
-        if m["crashed"]:
-            lost += 1
-            row[0] += 1
-        elif m["rmse_post_fault_m"] <= 0.1:
-            met += 1
-            row[1] += 1
-    print(f"every motor lost at 22 s, paper's path: {lost} of {len(faulty)} lost, "
-          f"{len(faulty) - lost - met} survive with RMSE after > 0.1 m, {met} meet 0.1 m; "
-          f"vehicles meeting it on all four motors {sum(r[1] == 4 for r in per.values())}, "
-          f"losing all four {sum(r[0] == 4 for r in per.values())}")
+    for where, path in (("paper's path, 1 m", None), ("hover 10 m up", HoverPath(height_m=10.0))):
+        faulty = [(setting(v, "paper") if path is None else setting(v, "paper").with_(path=path))
+                  .with_(faults=(Fault(k, 22.0),), duration=32.0)
+                  for v in vehicles for k in (1, 2, 3, 4)]
+        lost = met = 0
+        per: dict[str, list[int]] = {}
+        for s, r in zip(faulty, simulate_batch(faulty), strict=True):
+            m = r.metrics
+            row = per.setdefault(s.plant.name, [0, 0])
+            if m["crashed"]:
+                lost += 1
+                row[0] += 1
+            elif m["rmse_post_fault_m"] <= 0.1:
+                met += 1
+                row[1] += 1
+        print(f"every motor lost at 22 s, {where}: {lost} of {len(faulty)} lost, "
+              f"{len(faulty) - lost - met} survive with RMSE after > 0.1 m, {met} meet 0.1 m; "
+              f"vehicles meeting it on all four motors {sum(r[1] == 4 for r in per.values())}, "
+              f"losing all four {sum(r[0] == 4 for r in per.values())}")
+        for lo, hi in ((0.0, 2.5), (2.5, 3.6), (3.6, np.inf)):
+            names = [v.name for v in vehicles if lo <= thrust_to_weight(v) < hi]
+            print(f"  T/W {lo:.1f}-{hi:.1f}: {len(names)} vehicles, "
+                  f"{sum(per[n][0] == 4 for n in names)} lose all four motors, "
+                  f"{sum(per[n][0] for n in names)} of {4 * len(names)} flights lost")
+
+
+def thrust_to_weight(v: Vehicle) -> float:
+    return v.max_thrust_n / (v.mass_kg * v.gravity_m_s2)
 
 
 if __name__ == "__main__":
