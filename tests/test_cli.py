@@ -359,7 +359,9 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
     Crazyflie spins at 41.5 rad/s, beyond a +-2000 deg/s gyro's 31.4 rad/s limit; a loss tips
     the Crazyflie 2.4 times as fast as `physical`."""
     expect = {
-        "physical": ("thrust-to-weight 3.68;", "motor 1 lost: rotors 2, 4 left, steady spin 25.0",
+        "physical": ("thrust-to-weight 3.68; hover speeds 469, 469, 469, 469 rad/s; angular "
+                     "acceleration from the hover (roll, pitch, yaw) 180, 180, 30 rad/s^2",
+                     "motor 1 lost: rotors 2, 4 left, steady spin 25.0",
                      False),
         "x450": ("thrust-to-weight 6.69;", "motor 1 lost: rotors 3, 4, 2 left, steady spin 31.0",
                  False),

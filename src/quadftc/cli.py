@@ -404,9 +404,11 @@ def _cmd_vehicle(a: argparse.Namespace) -> int:
     v = load_vehicle(a.name)
     weight = v.mass_kg * v.gravity_m_s2
     speeds = ", ".join(f"{s:.0f}" for s in v.hover_speeds)
+    acc = ", ".join(f"{x:.0f}" for x in v.hover_angular_acceleration)
     lines = [v.to_toml().rstrip("\n"), "",
              f"# Derived (comments, not read back): thrust-to-weight "
-             f"{v.max_thrust_n / weight:.2f}; hover speeds {speeds} rad/s.",
+             f"{v.max_thrust_n / weight:.2f}; hover speeds {speeds} rad/s; angular "
+             f"acceleration from the hover (roll, pitch, yaw) {acc} rad/s^2 (docs/gains.md).",
              "# After a complete loss, the spinning controller's relaxed hover "
              "(docs/spinning-flight.md):"]
     _say("\n".join(lines + [f"#   {line}" for line in recovery_lines(v)]))
