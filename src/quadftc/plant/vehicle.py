@@ -148,6 +148,11 @@ class Vehicle:
                 f"speed_max_rad_s = {self.speed_max_rad_s:g} cannot lift mass_kg = "
                 f"{self.mass_kg:g} with {HOVER_MARGIN:g} m g (hover needs {hover_max:.0f} "
                 "rad/s on the busiest rotor)")
+        hover_min = float(np.sqrt(s.min()))
+        if self.speed_min_rad_s >= hover_min:
+            raise ValueError(
+                f"speed_min_rad_s = {self.speed_min_rad_s:g} is not below the slowest hover "
+                f"speed, {hover_min:.0f} rad/s: the vehicle could not let itself down")
 
     # ------------------------------------------------------------------ derived values
     def with_(self, **changes) -> Vehicle:
