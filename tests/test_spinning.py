@@ -6,13 +6,17 @@ import pytest
 from quadftc import (
     PATH_NAMES,
     Fault,
+    ObserverConfig,
+    Rotor,
+    Scenario,
     SpinConfig,
+    Vehicle,
     preset,
     simulate,
     simulate_batch,
     spinning_equilibrium,
 )
-from quadftc.control.gains import mssc_gains
+from quadftc.control.gains import detector_for, mssc_gains, observer_for
 from quadftc.control.spinning import (
     _unactuated,
     gain_table,
@@ -20,7 +24,9 @@ from quadftc.control.spinning import (
     reduced_model,
     uncontrollable_spin,
 )
+from quadftc.fdi.detection import DetectorConfig
 from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv, rotation_matrix
+from quadftc.studies.envelope import SENSORS as ENVELOPE_SENSORS
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
 PHYSICAL = preset("physical")
@@ -432,3 +438,35 @@ def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
         assert not r.metrics["crashed"]
         assert top < 0.75 * v.speed_max_rad_s, (k, top)
         assert np.abs(s["z_m"] - s["z_ref_m"])[after].max() < 0.05, k
+
+
+def _racer():
+    """A 5-inch racer (0.6 kg, thrust-to-weight 5.0; not a preset)."""
+    a = 0.078
+    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
+              Rotor((-a, -a), "cw"))
+    return Vehicle(name="racer", mass_kg=0.6, inertia_kg_m2=(0.0025, 0.0025, 0.0045),
+                   thrust_coefficient=8.2e-7, drag_torque_coefficient=1.2e-8,
+                   rotor_inertia_kg_m2=3e-6, motor_time_constant_s=0.015,
+                   speed_max_rad_s=3000.0, rotors=rotors, rotor_reaction_torque=True,
+                   translational_drag_n_s_m=(0.05, 0.05, 0.08),
+                   rotational_drag_n_m_s=(5e-4, 5e-4, 5e-4))
+
+
+def test_recovery_boost_is_bounded_by_the_weight():
+    """A switch 40 ms after the loss leaves the racer above the boost's 5 rad/s. Its three
+    rotors at 0.8 of their top thrust are 3.0 m g: uncapped, the vehicle climbs (measured 5.7
+    m off the path with the paper detector's 37 ms, the premise here); held to
+    boost_max_g = 1.5 m g it stays within a metre and comes back."""
+    v = _racer()
+    base = Scenario(plant=v, path=PATH_NAMES["hover"], sensors=ENVELOPE_SENSORS, scheme="spin",
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
+                    mssc=mssc_gains(v), switch_delay=0.04, faults=Fault(1, 12.0),
+                    duration=22.0, log_every=0, seed=1)
+    assert 0.8 * 3 * v.thrust_coefficient * v.speed_max_rad_s ** 2 > 2.9 * v.mass_kg * 9.806
+    free, held = (simulate(base.with_(spin=SpinConfig(boost_max_g=g))).metrics
+                  for g in (100.0, 1.5))
+    assert not free["crashed"] and free["max_error_post_fault_m"] > 3.0
+    assert not held["crashed"] and held["max_error_post_fault_m"] < 1.0
+    assert held["rmse_post_fault_m"] < 0.35 and held["altitude_loss_m"] < 0.1

@@ -321,7 +321,9 @@ class SpinConfig:
     allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
     boost_time [s] of the switch (the recovery), the rotors left run at least at this
     fraction of their maximum thrust: faster rotors carry more momentum, and the gyroscopic
-    coupling through which the one torque axis damps the other grows with it.
+    coupling through which the one torque axis damps the other grows with it; but at most
+    boost_max_g times m g (on `physical` 0.8 of the pair's top thrust is 1.47 m g; on a
+    vehicle with thrust-to-weight 5 it would be 3 m g, and the vehicle climbs metres).
     """
 
     q_rate: Weight = 1.1
@@ -336,6 +338,7 @@ class SpinConfig:
     boost: Annotated[float, bounds(0.0, 1.0)] = 0.8
     boost_rate: Annotated[float, bounds(0.0, 1e3)] = 5.0
     boost_time: Annotated[float, bounds(0.0, 60.0)] = 1.0
+    boost_max_g: Annotated[float, bounds(0.0, 100.0)] = 1.5
 
 
 HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
@@ -655,8 +658,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # ---------------------------------------------------------------------- packed tables
 # Header: gains; then one block per lost rotor: grid start and step, the input basis
 # (4 x N_IN), and per grid point a row of G_* values.
-S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME = range(7)
-S_BLOCKS = 7
+S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX = range(8)
+S_BLOCKS = 8
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
@@ -672,6 +675,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
+    out[S_BOOST_MAX] = cfg.boost_max_g
     for lost in range(1, N_ROTORS + 1):
         rs, points, K, dK = _gain_tables(model, lost, cfg)
         base = S_BLOCKS + (lost - 1) * N_BLOCK
@@ -832,7 +836,7 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         for i in range(N_ROTORS):
             if _interp(sc, row0, row1, wgt, G_DIST + i) > 0.0:
                 cap += vp[V_B + i] * omax * omax
-        thrust = max(thrust, sc[S_BOOST] * cap)
+        thrust = max(thrust, min(sc[S_BOOST] * cap, sc[S_BOOST_MAX] * mg))
     # Thrust of each rotor: the distribution d times the collective T plus the differences
     # lam df; the differences (the attitude) come first: lam = 1 if some T keeps every working
     # rotor in [0, f_max], else the largest lam for which one does; T then moves as little
