@@ -454,17 +454,17 @@ def _racer():
 
 
 def test_recovery_boost_is_bounded_by_the_weight():
-    """A switch 40 ms after the loss leaves the racer above the boost's 5 rad/s. Its three
-    rotors at 0.8 of their top thrust are 3.0 m g: uncapped, the vehicle climbs (measured 5.7
-    m off the path with the paper detector's 37 ms, the premise here); held to
-    boost_max_g = 1.5 m g it stays within a metre and comes back."""
+    """A switch 40 ms after the loss leaves the racer above the boost's 5 rad/s. Its pair
+    (the opposite rotor is off below r_on) at 0.8 of its top thrust is 2.0 m g: unbounded, the
+    vehicle climbs (5.3-5.4 m off the path, the premise here); held to boost_max_g = 1.5 m g
+    it stays within a metre and comes back."""
     v = _racer()
     base = Scenario(plant=v, path=PATH_NAMES["hover"], sensors=ENVELOPE_SENSORS, scheme="spin",
                     observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
                     detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
                     mssc=mssc_gains(v), switch_delay=0.04, faults=Fault(1, 12.0),
                     duration=22.0, log_every=0, seed=1)
-    assert 0.8 * 3 * v.thrust_coefficient * v.speed_max_rad_s ** 2 > 2.9 * v.mass_kg * 9.806
+    assert 0.8 * 2 * v.thrust_coefficient * v.speed_max_rad_s ** 2 > 1.95 * v.mass_kg * 9.806
     free, held = (simulate(base.with_(spin=SpinConfig(boost_max_g=g))).metrics
                   for g in (100.0, 1.5))
     assert not free["crashed"] and free["max_error_post_fault_m"] > 3.0

@@ -323,7 +323,7 @@ class SpinConfig:
     fraction of their maximum thrust: faster rotors carry more momentum, and the gyroscopic
     coupling through which the one torque axis damps the other grows with it; but at most
     boost_max_g times m g (on `physical` 0.8 of the pair's top thrust is 1.47 m g; on a
-    vehicle with thrust-to-weight 5 it would be 3 m g, and the vehicle climbs metres).
+    vehicle with thrust-to-weight 5 it would be 2 m g, and the vehicle climbs metres).
     """
 
     q_rate: Weight = 1.1
