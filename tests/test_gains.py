@@ -5,8 +5,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from vehicles import HEAVY, RACER
 
-from quadftc import Rotor, Scenario, SensorConfig, Vehicle, load_path, preset, simulate
+from quadftc import Scenario, SensorConfig, load_path, preset, simulate
 from quadftc.control import gains as G
 from quadftc.control.mssc import MSSCConfig
 from quadftc.fdi.detection import DetectorConfig
@@ -76,24 +77,6 @@ def test_rate_detector_rule_overrides_the_base_kind_and_time_constant():
     assert d.kind == "rate" and d.rate_tau == G.RATE_TAU_S
 
 
-def _x_vehicle(name, mass, inertia, arm, kf, km, jr, tau, omax):
-    a = arm / np.sqrt(2.0)
-    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
-              Rotor((-a, -a), "cw"))
-    return Vehicle(name=name, mass_kg=mass, inertia_kg_m2=inertia, thrust_coefficient=kf,
-                   drag_torque_coefficient=km, rotor_inertia_kg_m2=jr, motor_time_constant_s=tau,
-                   speed_max_rad_s=omax, rotors=rotors, translational_drag_n_s_m=(0.05, 0.05, 0.08),
-                   rotational_drag_n_m_s=(5e-4, 5e-4, 5e-4), rotor_reaction_torque=True)
-
-
-# Not presets: a 5-inch racer (thrust-to-weight 5, 15 ms motors) and a 3.8 kg vehicle with
-# 14 ms motors and thrust-to-weight 2.3 (vehicles a random sweep lost on the paper's path).
-RACER = _x_vehicle("racer", 0.6, (0.0025, 0.0025, 0.0045), 0.1103, 8.2e-7, 1.2e-8, 3e-6,
-                   0.015, 3000.0)
-HEAVY = _x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 2.29e-8,
-                   8e-5, 0.0141, 2911.0)
-
-
 def test_mssc_rule_bounds_the_desired_rates_by_the_rotors_authority():
     for v in (X450, RACER, HEAVY):
         a = v.hover_angular_acceleration
@@ -128,13 +111,18 @@ def _paper_path_flight(v, mssc):
 def test_the_paper_paths_velocity_step_is_flown_within_the_tilt_limit(v):
     """The paper's path steps its velocity at 10 s. Without the rate limit and the k1 cap the
     MSSC answers with bang-bang torques and both vehicles flip (the premise); with the rules
-    they fly it within the 30 degree tilt limit."""
+    they fly it within the 30 degree tilt limit. Each rule alone is needed by one of them:
+    the racer (k1 not capped) flips without the rate limit, the heavy vehicle flips with the
+    rate limit but without the cap (measured 128 and 178 degrees)."""
     rule = G.mssc_gains(v)
     km = min(v.km_up, v.km_down)
-    plain = dataclasses.replace(rule, k1=0.225 * km, k3=0.05625 * km, k4=0.15 * km,
-                                accel_limit=(0.0, 0.0, 0.0))
+    uncapped = dataclasses.replace(rule, k1=0.225 * km, k3=0.05625 * km, k4=0.15 * km)
+    plain = dataclasses.replace(uncapped, accel_limit=(0.0, 0.0, 0.0))
     m = _paper_path_flight(v, plain)
     assert m["crashed"] and m["flip_time_s"] is not None and m["flip_time_s"] > 10.0
+    one_rule = dataclasses.replace(rule, accel_limit=(0.0, 0.0, 0.0)) if v is RACER else uncapped
+    m = _paper_path_flight(v, one_rule)
+    assert m["crashed"] and m["flip_time_s"] > 10.0
     m = _paper_path_flight(v, rule)
     assert not m["crashed"] and m["flip_time_s"] is None
     assert m["max_tilt_deg"] < 30.0 and m["rmse_pre_fault_m"] < 0.02

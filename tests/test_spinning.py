@@ -2,15 +2,14 @@
 
 import numpy as np
 import pytest
+from vehicles import RACER
 
 from quadftc import (
     PATH_NAMES,
     Fault,
     ObserverConfig,
-    Rotor,
     Scenario,
     SpinConfig,
-    Vehicle,
     preset,
     simulate,
     simulate_batch,
@@ -440,25 +439,12 @@ def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
         assert np.abs(s["z_m"] - s["z_ref_m"])[after].max() < 0.05, k
 
 
-def _racer():
-    """A 5-inch racer (0.6 kg, thrust-to-weight 5.0; not a preset)."""
-    a = 0.078
-    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
-              Rotor((-a, -a), "cw"))
-    return Vehicle(name="racer", mass_kg=0.6, inertia_kg_m2=(0.0025, 0.0025, 0.0045),
-                   thrust_coefficient=8.2e-7, drag_torque_coefficient=1.2e-8,
-                   rotor_inertia_kg_m2=3e-6, motor_time_constant_s=0.015,
-                   speed_max_rad_s=3000.0, rotors=rotors, rotor_reaction_torque=True,
-                   translational_drag_n_s_m=(0.05, 0.05, 0.08),
-                   rotational_drag_n_m_s=(5e-4, 5e-4, 5e-4))
-
-
 def test_recovery_boost_is_bounded_by_the_weight():
     """A switch 40 ms after the loss leaves the racer above the boost's 5 rad/s. Its pair
     (the opposite rotor is off below r_on) at 0.8 of its top thrust is 2.0 m g: unbounded, the
     vehicle climbs (5.3-5.4 m off the path, the premise here); held to boost_max_g = 1.5 m g
     it stays within a metre and comes back."""
-    v = _racer()
+    v = RACER
     base = Scenario(plant=v, path=PATH_NAMES["hover"], sensors=ENVELOPE_SENSORS, scheme="spin",
                     observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
                     detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),

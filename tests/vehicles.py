@@ -1,0 +1,24 @@
+"""Vehicles for tests that are not presets (imported by the test modules)."""
+
+import numpy as np
+
+from quadftc import Rotor, Vehicle
+
+
+def x_vehicle(name, mass, inertia, arm, kf, km, jr, tau, omax):
+    """An X quadrotor in PX4 order, arm [m] from the centre, light drag, reaction torque on."""
+    a = arm / np.sqrt(2.0)
+    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
+              Rotor((-a, -a), "cw"))
+    return Vehicle(name=name, mass_kg=mass, inertia_kg_m2=inertia, thrust_coefficient=kf,
+                   drag_torque_coefficient=km, rotor_inertia_kg_m2=jr, motor_time_constant_s=tau,
+                   speed_max_rad_s=omax, rotors=rotors, translational_drag_n_s_m=(0.05, 0.05, 0.08),
+                   rotational_drag_n_m_s=(5e-4, 5e-4, 5e-4), rotor_reaction_torque=True)
+
+
+# A 5-inch racer (0.6 kg, thrust-to-weight 5.0, 15 ms motors) and a 3.8 kg vehicle with 14 ms
+# motors and thrust-to-weight 2.3 (vehicles a random sweep lost on the paper's path).
+RACER = x_vehicle("racer", 0.6, (0.0025, 0.0025, 0.0045), 0.078 * np.sqrt(2.0), 8.2e-7, 1.2e-8,
+                  3e-6, 0.015, 3000.0)
+HEAVY = x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 2.29e-8, 8e-5,
+                  0.0141, 2911.0)
