@@ -360,3 +360,13 @@ def test_hover_angular_acceleration_shrinks_with_a_speed_floor_and_a_low_top_spe
     np.testing.assert_allclose(floor, 0.75 * a0, rtol=1e-9)  # room O_h^2 - O_min^2 = 3/4
     tight = v.with_(speed_max_rad_s=1.05 * v.hover_speeds.max())
     assert np.all(tight.hover_angular_acceleration < 0.2 * a0)
+
+
+def test_hover_angular_acceleration_stays_positive_at_the_speed_floors_edge():
+    """The validation keeps every headroom positive: a floor just below the hover speed leaves
+    a small, positive authority on each axis (1 - 0.999^2 of the room in O^2)."""
+    v = x_quad()
+    a0 = v.hover_angular_acceleration
+    edge = v.with_(speed_min_rad_s=0.999 * v.hover_speeds.min()).hover_angular_acceleration
+    assert np.all(edge > 0.0)
+    np.testing.assert_allclose(edge, (1 - 0.999 ** 2) * a0, rtol=1e-6)

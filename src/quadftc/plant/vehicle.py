@@ -251,13 +251,15 @@ class Vehicle:
     def hover_angular_acceleration(self) -> np.ndarray:
         """(3,): the body angular acceleration [rad/s^2] the rotors can give about x, y, z
         from the hover, each rotor moved by at most its headroom min(T_hover - T_min, T_max -
-        T_hover) in either direction: sum_i |torque per thrust| headroom_i / I_jj."""
+        T_hover) in either direction: sum_i |torque per thrust| headroom_i / I_jj. Both
+        headrooms are positive: construction checks speed_min below and speed_max (with
+        HOVER_MARGIN) above every hover speed."""
         s = self.hover_squared_speeds
         assert s is not None  # checked at construction
         b = self.thrust_coefficients
         lo = self.speed_min_rad_s * abs(self.speed_min_rad_s)
         room = np.minimum(b * (s - lo), b * (self.speed_max_rad_s ** 2 - s))
-        torque = np.abs(self.torque_per_thrust()).T @ np.maximum(room, 0.0)
+        torque = np.abs(self.torque_per_thrust()).T @ room
         return torque / np.asarray(self.inertia_kg_m2)
 
     def loss_tilt_acceleration(self, k: int) -> float:
