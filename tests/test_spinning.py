@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from vehicles import RACER
+from vehicles import RACER, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -17,10 +17,12 @@ from quadftc import (
 )
 from quadftc.control.gains import detector_for, mssc_gains, observer_for
 from quadftc.control.spinning import (
+    MIN_VERTICAL,
     _unactuated,
     gain_table,
     recovery_plan,
     reduced_model,
+    relaxed_hover,
     uncontrollable_spin,
 )
 from quadftc.fdi.detection import DetectorConfig
@@ -456,3 +458,52 @@ def test_recovery_boost_is_bounded_by_the_weight():
     assert not free["crashed"] and free["max_error_post_fault_m"] > 3.0
     assert not held["crashed"] and held["max_error_post_fault_m"] < 1.0
     assert held["rmse_post_fault_m"] < 0.35 and held["altitude_loss_m"] < 0.1
+
+
+def test_a_hover_tilted_past_60_degrees_reports_its_vertical_shortfall():
+    """The solver floors the axis's vertical share at MIN_VERTICAL (a smooth search); on a
+    pair whose line misses the centre of mass, at low frozen spin it settles on an axis
+    nearly in the rotor plane (measured n_z 0.04-0.06 at 1-2 rad/s), which carries a
+    fraction of the weight. Such a point must not read as solved: its residual is the true
+    vertical shortfall 1 - T n_z / (m g)."""
+    tilted = 0
+    for r in np.linspace(0.25, 3.0, 12):
+        eq = relaxed_hover(STRETCHED, 1, 0.0, spin=float(r))
+        nz = eq.axis[2]
+        tilted += nz < MIN_VERTICAL
+        shortfall = 1.0 - sum(eq.thrusts) * nz / (STRETCHED.mass_kg * STRETCHED.gravity_m_s2)
+        assert eq.residual >= shortfall - 1e-9, (r, nz, eq.residual)
+    assert tilted >= 3  # the premise: the solver does find such axes
+
+
+@pytest.mark.parametrize("name,lost", [("stretched", 1), ("stretched", 2), ("stretched", 3),
+                                       ("stretched", 4), ("x500", 1)])
+def test_the_gain_table_holds_only_hovers_its_rotors_carry(name, lost):
+    """Every design point of the schedule is a hover: its axis within 60 degrees of body z
+    and, where the rotors can carry some point, no rotor above its top speed (where a point
+    fails, the nearest carried design is held). On the stretched frame the table held axes
+    88 degrees off body z before (n_z 0.036-0.043; measured now >= 0.82); the x500, which on
+    three rotors runs its fastest rotor at 98.6 % of top speed at the steady spin, had points
+    beyond its top speed at other spins (31 of the 41 are held now)."""
+    v = STRETCHED if name == "stretched" else preset(name)
+    _, points, _ = gain_table(v, lost, SpinConfig())
+    assert min(d.axis[2] for d in points) >= MIN_VERTICAL
+    assert min(d.hover.thrust_margin for d in points) >= 1.0
+
+
+def test_a_pair_off_the_centre_of_mass_survives_the_loss():
+    """The stretched frame (front rotors 9 % further out: every pair's line misses the centre
+    of mass), the paper's path, noise, rate detector, instant switch, a front rotor lost at
+    22 s. With the tilted design points it tipped through 145-160 degrees and reached the
+    ground (and so did the rear rotors' losses, at 124 degrees); now both front losses fly on
+    with at most 49 degrees of tilt and 0.02 m of height lost (the rear ones survive too but
+    lose 0.83-0.85 m of the 1 m: not asserted)."""
+    v = STRETCHED
+    base = Scenario(plant=v, path=PATH_NAMES["paper"], sensors=ENVELOPE_SENSORS, scheme="spin",
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
+                    mssc=mssc_gains(v), duration=32.0, log_every=0, seed=1)
+    for k in (1, 3):
+        m = simulate(base.with_(faults=(Fault(k, 22.0),))).metrics
+        assert not m["crashed"], k
+        assert m["max_tilt_deg"] < 60.0 and m["altitude_loss_m"] < 0.1, (k, m["max_tilt_deg"])

@@ -5,10 +5,13 @@ import numpy as np
 from quadftc import Rotor, Vehicle
 
 
-def x_vehicle(name, mass, inertia, arm, kf, km, jr, tau, omax):
-    """An X quadrotor in PX4 order, arm [m] from the centre, light drag, reaction torque on."""
+def x_vehicle(name, mass, inertia, arm, kf, km, jr, tau, omax, stretch=1.0):
+    """An X quadrotor in PX4 order, arm [m] from the centre, light drag, reaction torque on;
+    stretch > 1 moves the front rotors forward by that factor (no diagonal through the
+    centre of mass)."""
     a = arm / np.sqrt(2.0)
-    rotors = (Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
+    f = a * stretch
+    rotors = (Rotor((f, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((f, a), "cw"),
               Rotor((-a, -a), "cw"))
     return Vehicle(name=name, mass_kg=mass, inertia_kg_m2=inertia, thrust_coefficient=kf,
                    drag_torque_coefficient=km, rotor_inertia_kg_m2=jr, motor_time_constant_s=tau,
@@ -22,3 +25,7 @@ RACER = x_vehicle("racer", 0.6, (0.0025, 0.0025, 0.0045), 0.078 * np.sqrt(2.0), 
                   3e-6, 0.015, 3000.0)
 HEAVY = x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 2.29e-8, 8e-5,
                   0.0141, 2911.0)
+# A 0.42 kg X frame whose front rotors sit 9 % further out than the rear ones (thrust-to-weight
+# 4.2, 78 ms motors): the pair left after a loss has a line that misses the centre of mass.
+STRETCHED = x_vehicle("stretched", 0.42, (0.0034, 0.0039, 0.0058), 0.13, 4.5e-7, 2.8e-9, 4.8e-7,
+                      0.078, 3100.0, stretch=1.09)

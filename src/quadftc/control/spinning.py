@@ -78,7 +78,8 @@ class RelaxedHover:
     body; thrusts [N] and speeds [rad/s] of all four rotors (0 for those off);
     net_rotor_speed [rad/s] (Eq. 9); axis: the primary axis (p, q, r) / |(p, q, r)|;
     thrust_margin = speed_max / the fastest rotor's speed (< 1: it cannot hover);
-    residual: largest unmet balance (normalised; ~0 when solved).
+    residual: largest unmet balance (normalised; ~0 when solved; the vertical one with the
+    axis's true vertical share, although the search floors it at MIN_VERTICAL).
     """
 
     lost: int
@@ -185,14 +186,16 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
         f[o] = x[2] * mg if free_o else share * (f[a - 1] + f[c - 1])
         return p, q, r, f
 
-    def balance(x):
+    def balance(x, floor=MIN_VERTICAL):
         p, q, r, f = unpack(x)
         tau = ct @ f
         net = float(senses @ np.sqrt(np.maximum(f, 0.0) / b))
         acc = rate_model(p, q, r, tau[0], tau[1], tau[2], net, vp)
         w = np.sqrt(p * p + q * q + r * r)
         nz = abs(r) / w if w > 0 else 1.0
-        vert = f.sum() * max(nz, MIN_VERTICAL) / mg - 1.0
+        # The solver sees the axis's vertical share floored (a smooth search); the residual
+        # reported is the true one, so an axis tilted past 60 degrees is not a hover.
+        vert = f.sum() * max(nz, floor) / mg - 1.0
         if free_r or free_o:
             return np.array([acc[0], acc[1], vert, acc[2]])
         return np.array([acc[0], acc[1], vert])
@@ -228,7 +231,7 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
                         (float(p), float(q), float(r)),
                         tuple(float(x) for x in f), tuple(float(x) for x in speeds),  # type: ignore[arg-type]
                         _net(v, f), tau_z, v.speed_max_rad_s / float(speeds.max()),
-                        float(np.abs(balance(res.x)).max()))
+                        float(np.abs(balance(res.x, 0.0)).max()))
 
 
 def _two_rotor_guess(v: Vehicle, lost: int) -> tuple[float, float, float]:
@@ -529,8 +532,10 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
                                                                   np.ndarray]:
     """The design points and LQR gains K (N_GRID, N_IN, N_Z) on the spin grid (rs, ascending
     in |r| along the spin's direction) for the loss of rotor `lost`. Where no gain exists
-    (near the uncontrollable spin) or it explodes next to it, or the quasi-equilibrium
-    has no solution, the nearest good point's design is held. Below r* the two-rotor gains
+    (near the uncontrollable spin) or it explodes next to it, the quasi-equilibrium has no
+    solution (residual above 1e-6, e.g. an axis tilted past 60 degrees) or needs a rotor
+    beyond its top speed while other points do not, the nearest good point's design is
+    held. Below r* the two-rotor gains
     are capped (`_cap_unactuated`)."""
     rs, points, K, _ = _gain_tables(v, lost, cfg)
     return rs, points, K
@@ -565,6 +570,11 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         raise ValueError(f"vehicle {v.name!r}: no spin rate admits an LQR gain after losing "
                          f"rotor {lost}")
     ok &= norms <= GAIN_CAP * np.median(norms[ok])
+    # A hover the rotors cannot carry is no design point while there is one they can.
+    carried = ok & np.array([i in chosen and chosen[i].hover.thrust_margin >= 1.0
+                             for i in range(N_GRID)])
+    if carried.any():
+        ok = carried
     good = np.flatnonzero(ok)
     for i in range(N_GRID):
         j = i if ok[i] else int(good[np.argmin(np.abs(good - i))])
