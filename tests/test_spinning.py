@@ -494,7 +494,7 @@ def test_the_gain_table_holds_only_hovers_its_rotors_carry(name, lost):
 def test_a_pair_off_the_centre_of_mass_survives_the_loss():
     """The stretched frame (front rotors 9 % further out: every pair's line misses the centre
     of mass), the paper's path, noise, rate detector, instant switch, a front rotor lost at
-    22 s. With the tilted design points it tipped through 145-160 degrees and reached the
+    22 s. With the tilted design points it tipped through 159 degrees and reached the
     ground (and so did the rear rotors' losses, at 124 degrees); now both front losses fly on
     with at most 49 degrees of tilt and 0.02 m of height lost (the rear ones survive too but
     lose 0.83-0.85 m of the 1 m: not asserted)."""
