@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from vehicles import RACER, STRETCHED
+from vehicles import PLUS, RACER, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -17,6 +17,7 @@ from quadftc import (
 )
 from quadftc.control.gains import detector_for, mssc_gains, observer_for
 from quadftc.control.spinning import (
+    GAIN_CAP,
     MIN_VERTICAL,
     _unactuated,
     gain_table,
@@ -507,3 +508,33 @@ def test_a_pair_off_the_centre_of_mass_survives_the_loss():
         m = simulate(base.with_(faults=(Fault(k, 22.0),))).metrics
         assert not m["crashed"], k
         assert m["max_tilt_deg"] < 60.0 and m["altitude_loss_m"] < 0.1, (k, m["max_tilt_deg"])
+
+
+@pytest.mark.parametrize("lost", [1, 2, 3, 4])
+def test_no_two_rotor_design_answers_the_unactuated_rate_with_an_exploding_gain(lost):
+    """Near r* the frozen LQR's gain on the unactuated rate grows ~ 1 / coupling. On the '+'
+    frame (r* = 1.6 rad/s) one grid point had 3.52 (motors 1, 3) and 3.10 (2, 4) against a
+    median of 0.22-0.23 over the two-rotor points, 14-16 times, while the gain matrix's norm
+    rose 1.4 times only; such a point is held now (measured: the largest 0.45 on motors 1, 3
+    and 1.97 on 2, 4, against medians of 0.21-0.22: at most 8.8 times)."""
+    rs, points, K = gain_table(PLUS, lost, SpinConfig())
+    k_u = np.array([abs(K[i, 0, :2] @ _unactuated(d)[0]) for i, d in enumerate(points)
+                    if d.m == 1])
+    assert len(k_u) >= 3
+    assert k_u.max() <= GAIN_CAP * np.median(k_u)
+
+
+def test_a_plus_frame_crossing_r_star_early_survives_the_loss():
+    """The '+' frame, the paper's path, noise, rate detector, instant switch, every motor lost
+    at 22 s. With the exploding gain the pair ran bang-bang through r* and every flight
+    reached the ground (tilts 89-114 degrees); now every one flies on, losing 0.06-0.22 m of
+    height (tilt 53-66 degrees)."""
+    v = PLUS
+    base = Scenario(plant=v, path=PATH_NAMES["paper"], sensors=ENVELOPE_SENSORS, scheme="spin",
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
+                    mssc=mssc_gains(v), duration=32.0, log_every=0, seed=1)
+    for k in (1, 2, 3, 4):
+        m = simulate(base.with_(faults=(Fault(k, 22.0),))).metrics
+        assert not m["crashed"], k
+        assert m["altitude_loss_m"] < 0.3, (k, m["altitude_loss_m"])

@@ -60,7 +60,7 @@ N_IN = 2  # inputs of the table: thrust differences (the second unused with two 
 N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
 PATH_ACC_CLIP = 5.0  # [m/s^2] the paper path's corner is a velocity jump
-GAIN_CAP = 10.0  # gains above GAIN_CAP x the median norm (near r*) are replaced
+GAIN_CAP = 10.0  # gains above GAIN_CAP x their median (near r*) are replaced
 MIN_VERTICAL = 0.5  # thrust tilt compensation stops at 60 deg
 JACOBIAN_STEP = 1e-4  # central differences of the rate model (rad/s; normalised inputs)
 RHO_STEPS = 21  # steady spins tried by recovery_plan for three rotors
@@ -532,7 +532,9 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
                                                                   np.ndarray]:
     """The design points and LQR gains K (N_GRID, N_IN, N_Z) on the spin grid (rs, ascending
     in |r| along the spin's direction) for the loss of rotor `lost`. Where no gain exists
-    (near the uncontrollable spin) or it explodes next to it, the quasi-equilibrium has no
+    (near the uncontrollable spin) or it explodes next to it (the gain matrix's norm, or on
+    two rotors the gain on the unactuated rate, above GAIN_CAP times its median over the
+    table's points of that kind), the quasi-equilibrium has no
     solution (residual above 1e-6, e.g. an axis tilted past 60 degrees) or needs a rotor
     beyond its top speed while other points do not, the nearest good point's design is
     held. Below r* the two-rotor gains
@@ -570,6 +572,13 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         raise ValueError(f"vehicle {v.name!r}: no spin rate admits an LQR gain after losing "
                          f"rotor {lost}")
     ok &= norms <= GAIN_CAP * np.median(norms[ok])
+    # Near r* the frozen LQR answers the vanishing coupling with a gain on the unactuated rate
+    # ~ 1 / coupling: at one grid point it can explode while the norm hardly moves.
+    two = ok & np.array([i in chosen and chosen[i].m == 1 for i in range(N_GRID)])
+    if two.sum() >= 3:
+        k_u = np.array([abs(K[i, 0, :2] @ _unactuated(chosen[i])[0]) if two[i] else 0.0
+                        for i in range(N_GRID)])
+        ok &= ~(two & (k_u > GAIN_CAP * np.median(k_u[two])))
     # A hover the rotors cannot carry is no design point while there is one they can.
     carried = ok & np.array([i in chosen and chosen[i].hover.thrust_margin >= 1.0
                              for i in range(N_GRID)])
