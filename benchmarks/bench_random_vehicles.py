@@ -21,16 +21,13 @@ import numpy as np
 from quadftc import (
     Fault,
     HoverPath,
-    ObserverConfig,
     Rotor,
     Scenario,
     Vehicle,
     load_path,
     simulate_batch,
 )
-from quadftc.control.gains import detector_for, mssc_for, observer_for
-from quadftc.fdi.detection import DetectorConfig
-from quadftc.studies.envelope import SENSORS
+from quadftc.studies.envelope import envelope_setting
 
 HEALTHY_PATHS = ("paper", "circle", "figure8", "line", "waypoints")
 
@@ -66,12 +63,7 @@ def random_vehicle(rng: np.random.Generator, i: int) -> Vehicle:
 
 
 def setting(v: Vehicle, path: str) -> Scenario:
-    return Scenario(plant=v, sensors=SENSORS, scheme="spin", path=load_path(path), log_every=0,
-                    seed=1, observer=observer_for(v, ObserverConfig(kind="luenberger",
-                                                                    limits=False)),
-                    detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, 1e-3,
-                                          DetectorConfig()),
-                    mssc=mssc_for(v, robust=True))
+    return envelope_setting(v, load_path(path))
 
 
 def main(seed: int, n: int) -> None:

@@ -7,15 +7,13 @@ from vehicles import PLUS, RACER, STRETCHED
 from quadftc import (
     PATH_NAMES,
     Fault,
-    ObserverConfig,
-    Scenario,
     SpinConfig,
     preset,
     simulate,
     simulate_batch,
     spinning_equilibrium,
 )
-from quadftc.control.gains import detector_for, mssc_gains, observer_for
+from quadftc.control.gains import mssc_gains
 from quadftc.control.spinning import (
     GAIN_CAP,
     MIN_VERTICAL,
@@ -26,9 +24,8 @@ from quadftc.control.spinning import (
     relaxed_hover,
     uncontrollable_spin,
 )
-from quadftc.fdi.detection import DetectorConfig
 from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv, rotation_matrix
-from quadftc.studies.envelope import SENSORS as ENVELOPE_SENSORS
+from quadftc.studies.envelope import envelope_scenarios
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
 PHYSICAL = preset("physical")
@@ -397,7 +394,6 @@ def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
     from quadftc.control.spinning import SS_LQR
     from quadftc.metrics import N_METRICS
     from quadftc.paths import PaperPath
-    from quadftc.studies.envelope import envelope_scenarios
 
     scns = envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0], [1])
     now, late = simulate_batch(scns)
@@ -425,7 +421,6 @@ def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
     rate detector with noise: after the first second the pair stays below 75 % of top speed
     (measured at most 890 of 1436 rad/s) and the height error below 0.05 m (measured 0.010)."""
     from quadftc import load_path
-    from quadftc.studies.envelope import envelope_scenarios
 
     v = preset("x450")  # the envelope's setting: rate detector, noise, the rules' gains
     scenarios = envelope_scenarios(v, load_path("paper"), [0.0], [15.0])
@@ -448,11 +443,7 @@ def test_recovery_boost_is_bounded_by_the_weight():
     vehicle climbs (5.3-5.4 m off the path, the premise here); held to boost_max_g = 1.5 m g
     it stays within a metre and comes back."""
     v = RACER
-    base = Scenario(plant=v, path=PATH_NAMES["hover"], sensors=ENVELOPE_SENSORS, scheme="spin",
-                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
-                    mssc=mssc_gains(v), switch_delay=0.04, faults=Fault(1, 12.0),
-                    duration=22.0, log_every=0, seed=1)
+    (base,) = envelope_scenarios(v, PATH_NAMES["hover"], [0.04], [12.0], (1,))
     assert 0.8 * 2 * v.thrust_coefficient * v.speed_max_rad_s ** 2 > 1.95 * v.mass_kg * 9.806
     free, held = (simulate(base.with_(spin=SpinConfig(boost_max_g=g))).metrics
                   for g in (100.0, 1.5))
@@ -499,13 +490,9 @@ def test_a_pair_off_the_centre_of_mass_survives_the_loss():
     ground (and so did the rear rotors' losses, at 124 degrees); now both front losses fly on
     with at most 49 degrees of tilt and 0.02 m of height lost (the rear ones survive too but
     lose 0.83-0.85 m of the 1 m: not asserted)."""
-    v = STRETCHED
-    base = Scenario(plant=v, path=PATH_NAMES["paper"], sensors=ENVELOPE_SENSORS, scheme="spin",
-                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
-                    mssc=mssc_gains(v), duration=32.0, log_every=0, seed=1)
-    for k in (1, 3):
-        m = simulate(base.with_(faults=(Fault(k, 22.0),))).metrics
+    for scn in envelope_scenarios(STRETCHED, PATH_NAMES["paper"], [0.0], [22.0], (1, 3)):
+        k = scn.faults[0].motor
+        m = simulate(scn).metrics
         assert not m["crashed"], k
         assert m["max_tilt_deg"] < 60.0 and m["altitude_loss_m"] < 0.1, (k, m["max_tilt_deg"])
 
@@ -513,7 +500,7 @@ def test_a_pair_off_the_centre_of_mass_survives_the_loss():
 @pytest.mark.parametrize("lost", [1, 2, 3, 4])
 def test_no_two_rotor_design_answers_the_unactuated_rate_with_an_exploding_gain(lost):
     """Near r* the frozen LQR's gain on the unactuated rate grows ~ 1 / coupling. On the '+'
-    frame (r* = 1.6 rad/s) one grid point had 3.52 (motors 1, 3) and 3.10 (2, 4) against a
+    frame (r* = 1.6-2.0 rad/s) one grid point had 3.52 (motors 1, 3) and 3.10 (2, 4) against a
     median of 0.22-0.23 over the two-rotor points, 14-16 times, while the gain matrix's norm
     rose 1.4 times only; such a point is held now (measured: the largest 0.45 on motors 1, 3
     and 1.97 on 2, 4, against medians of 0.21-0.22: at most 8.8 times)."""
@@ -529,12 +516,10 @@ def test_a_plus_frame_crossing_r_star_early_survives_the_loss():
     at 22 s. With the exploding gain the pair ran bang-bang through r* and every flight
     reached the ground (tilts 89-114 degrees); now every one flies on, losing 0.06-0.22 m of
     height (tilt 53-66 degrees)."""
-    v = PLUS
-    base = Scenario(plant=v, path=PATH_NAMES["paper"], sensors=ENVELOPE_SENSORS, scheme="spin",
-                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-                    detector=detector_for(v, "rate", 0.01, 1e-3, DetectorConfig()),
-                    mssc=mssc_gains(v), duration=32.0, log_every=0, seed=1)
-    for k in (1, 2, 3, 4):
-        m = simulate(base.with_(faults=(Fault(k, 22.0),))).metrics
+    scenarios = envelope_scenarios(PLUS, PATH_NAMES["paper"], [0.0], [22.0])
+    assert [scn.faults[0].motor for scn in scenarios] == [1, 2, 3, 4]
+    for scn in scenarios:
+        k = scn.faults[0].motor
+        m = simulate(scn).metrics
         assert not m["crashed"], k
         assert m["altitude_loss_m"] < 0.3, (k, m["altitude_loss_m"])

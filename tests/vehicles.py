@@ -30,7 +30,7 @@ HEAVY = x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 
 STRETCHED = x_vehicle("stretched", 0.42, (0.0034, 0.0039, 0.0058), 0.13, 4.5e-7, 2.8e-9, 4.8e-7,
                       0.078, 3100.0, stretch=1.09)
 # A 1.84 kg '+' frame with slow motors (68 ms, thrust-to-weight 4.0): its uncontrollable
-# spin is 1.6 rad/s, crossed within half a second of a loss.
+# spin is 1.6-2.0 rad/s, crossed 0.27-0.32 s after a loss.
 PLUS = Vehicle(name="plus", mass_kg=1.84, inertia_kg_m2=(0.0389, 0.0456, 0.0723),
                thrust_coefficient=3.45e-5, drag_torque_coefficient=6.43e-7,
                rotor_inertia_kg_m2=5.14e-5, motor_time_constant_s=0.068, speed_max_rad_s=722.0,

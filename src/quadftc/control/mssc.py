@@ -301,7 +301,7 @@ def mssc_control(y, ref, rotor, vp, cc, cs, dt, R, W, wk, u):
     for i in range(6):
         wk[W_X2D + i], wk[W_X2D_DOT + i] = desired_rate(cs, CS_X2D + i, wk[W_X2D_RAW + i], tau,
                                                         dt, first)
-        if i >= 3 and cc[C_ACC_MAX + i - 3] > 0.0:  # the rates' command filter
+        if i >= 3 and cc[C_ACC_MAX + i - 3] > 0.0:  # Eq. (25)'s rates, command-filtered
             wk[W_X2D + i], wk[W_X2D_DOT + i] = _rate_limited(
                 cs, CS_X2D + i, wk[W_X2D + i], wk[W_X2D_DOT + i], cc[C_ACC_MAX + i - 3], dt)
 

@@ -531,14 +531,13 @@ def spin_grid(plan: RecoveryPlan) -> np.ndarray:
 def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list[DesignPoint],
                                                                   np.ndarray]:
     """The design points and LQR gains K (N_GRID, N_IN, N_Z) on the spin grid (rs, ascending
-    in |r| along the spin's direction) for the loss of rotor `lost`. Where no gain exists
-    (near the uncontrollable spin) or it explodes next to it (the gain matrix's norm, or on
-    two rotors the gain on the unactuated rate, above GAIN_CAP times its median over the
-    table's points of that kind), the quasi-equilibrium has no
-    solution (residual above 1e-6, e.g. an axis tilted past 60 degrees) or needs a rotor
-    beyond its top speed while other points do not, the nearest good point's design is
-    held. Below r* the two-rotor gains
-    are capped (`_cap_unactuated`)."""
+    in |r| along the spin's direction) for the loss of rotor `lost`. The nearest good point's
+    design is held where no gain exists (near the uncontrollable spin); where it explodes
+    next to it (the gain matrix's norm, or on two rotors the gain on the unactuated rate,
+    above GAIN_CAP times its median over the table's points of that kind); where the
+    quasi-equilibrium has no solution (residual above 1e-6, e.g. an axis tilted past 60
+    degrees); and where it needs a rotor beyond its top speed while other points do not.
+    Below r* the two-rotor gains are capped (`_cap_unactuated`)."""
     rs, points, K, _ = _gain_tables(v, lost, cfg)
     return rs, points, K
 

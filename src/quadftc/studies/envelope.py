@@ -14,7 +14,6 @@ import csv
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -69,19 +68,25 @@ def largest_survived(rows: list[dict], motor: int) -> tuple[float | None, float 
     return l_all, (max(ok) if ok else None)
 
 
+def envelope_setting(v: Vehicle, path: RefPath, seed: int = 1) -> Scenario:
+    """The envelope's flight without its fault: the spinning scheme, SENSORS, the Luenberger
+    observer and rate detector of the vehicle's rules, the rules' robust MSSC, no log."""
+    return Scenario(
+        plant=v, sensors=SENSORS, scheme="spin", path=path, log_every=0, seed=seed,
+        observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+        detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, Scenario().dt,
+                              DetectorConfig()),
+        mssc=mssc_for(v, robust=True))
+
+
 def envelope_scenarios(v: Vehicle, path: RefPath, latencies: Sequence[float],
                        times: Sequence[float], motors: Sequence[int] = (1, 2, 3, 4),
                        seed: int = 1) -> list[Scenario]:
     n = len(latencies) * len(times) * len(motors)
     if n == 0 or n > MAX_FLIGHTS:
         raise InputError(f"envelope: {n} flights (1 to {MAX_FLIGHTS})")
-    common: dict[str, Any] = dict(
-        plant=v, sensors=SENSORS, scheme="spin", path=path, log_every=0, seed=seed,
-        observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
-        detector=detector_for(v, "rate", SENSORS.rate_noise_rad_s, Scenario().dt,
-                              DetectorConfig()),
-        mssc=mssc_for(v, robust=True))
-    return [Scenario(**common, faults=(Fault(k, t),), switch_delay=d, duration=t + FLY_ON_S)
+    base = envelope_setting(v, path, seed)
+    return [base.with_(faults=(Fault(k, t),), switch_delay=d, duration=t + FLY_ON_S)
             for k in motors for t in times for d in latencies]
 
 
