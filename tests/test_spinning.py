@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from vehicles import PLUS, RACER, STRETCHED
+from vehicles import LOW_TW, PLUS, RACER, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -328,6 +328,49 @@ def test_commanded_thrust_tilt_is_limited_at_tilt_max(tilt):
     up = _spin_command(PHYSICAL, cfg, 1, 10.0, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     at_up = _spin_command(PHYSICAL, cfg, 1, 1.1 * e_star, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     assert up == pytest.approx(at_up, rel=1e-9)
+
+
+def test_horizontal_force_gets_only_what_the_vertical_leaves():
+    """Vertical first: the position loop's force may use thrust_use of the largest collective
+    the rotors left can give (on `physical`'s two-rotor spin both at their top thrust: 1.85
+    m g), the vertical force m g first. With thrust_use set so that what is left is the
+    horizontal force of a 0.02 rad tilt, a 10 m error commands what the error e* =
+    g tan(0.02) / kp commands, e* / 2 less; and with nothing left (thrust_use below the
+    weight) a 10 m error commands the same as no error, straight up. tilt_max (1.5 rad) is
+    far from binding in all three."""
+    v, mg = PHYSICAL, PHYSICAL.mass_kg * PHYSICAL.gravity_m_s2
+    eq = recovery_plan(v, 1, SpinConfig()).steady
+    assert len(eq.rotors) == 2
+    top = 2.0 * v.thrust_coefficient * v.speed_max_rad_s ** 2
+    share = mg * np.hypot(1.0, np.tan(0.02)) / top
+    cfg = SpinConfig(tilt_max=1.5, thrust_use=share)
+    e_star = v.gravity_m_s2 * np.tan(0.02) / cfg.kp
+    far, at = _spin_command(v, cfg, 1, 10.0), _spin_command(v, cfg, 1, e_star)
+    working = [r - 1 for r in eq.rotors]
+    assert 0.0 < at[working].min() and at.max() < v.speed_max_rad_s  # not clipped
+    assert far == pytest.approx(at, rel=1e-9)
+    assert np.abs(_spin_command(v, cfg, 1, e_star / 2) - at).max() > 1.0
+    starved = SpinConfig(tilt_max=1.5, thrust_use=0.9 * mg / top)
+    assert _spin_command(v, starved, 1, 10.0) == pytest.approx(
+        _spin_command(v, starved, 1, 0.0), rel=1e-9)
+    # the default asks for no more than the rotors have: 1.85 m g leaves 1.56 m g across,
+    # more than tan(0.8) m g, so tilt_max binds first on `physical`
+    assert SpinConfig().thrust_use == 1.0 and np.sqrt((top / mg) ** 2 - 1) > np.tan(0.8)
+
+
+def test_a_vehicle_with_little_thrust_to_spare_survives_the_loss():
+    """LOW_TW (1.33 kg X, thrust-to-weight 2.38: the pair left carries the weight at 84 % of
+    its top thrust) on the paper's path, noise, rate detector, instant switch, every motor
+    lost at 22 s. Asking for a tilted thrust the rotors could not give, it lost the
+    vertical force and reached the ground on every motor (1.05 m down, tilts 66 degrees);
+    vertical first, it flies on, 0.39-0.42 m lower at worst (it falls behind the path
+    meanwhile, RMSE after 2.4-2.6 m; on the figure-eight 3 of 4 survive: neither asserted)."""
+    scenarios = envelope_scenarios(LOW_TW, PATH_NAMES["paper"], [0.0], [22.0])
+    assert [scn.faults[0].motor for scn in scenarios] == [1, 2, 3, 4]
+    for scn in scenarios:
+        m = simulate(scn).metrics
+        assert not m["crashed"], scn.faults[0].motor
+        assert m["altitude_loss_m"] < 0.8, (scn.faults[0].motor, m["altitude_loss_m"])
 
 
 def test_what_the_cap_removed_is_packed_with_the_pairs_authority():

@@ -29,6 +29,10 @@ HEAVY = x_vehicle("heavy", 3.8126, (0.1406, 0.1410, 0.2660), 0.29805, 2.549e-6, 
 # 4.2, 78 ms motors): the pair left after a loss has a line that misses the centre of mass.
 STRETCHED = x_vehicle("stretched", 0.42, (0.0034, 0.0039, 0.0058), 0.13, 4.5e-7, 2.8e-9, 4.8e-7,
                       0.078, 3100.0, stretch=1.09)
+# A 1.33 kg X frame with little thrust to spare (thrust-to-weight 2.38, 25 ms motors): the
+# pair left after a loss carries the weight at 84 % of its top thrust.
+LOW_TW = x_vehicle("low_tw", 1.33, (0.0245, 0.0278, 0.0520), 0.21, 2.51e-6, 1.64e-8, 5.6e-6,
+                   0.025, 1757.0)
 # A 1.84 kg '+' frame with slow motors (68 ms, thrust-to-weight 4.0): its uncontrollable
 # spin is 1.6-2.0 rad/s, crossed 0.27-0.32 s after a loss.
 PLUS = Vehicle(name="plus", mass_kg=1.84, inertia_kg_m2=(0.0389, 0.0456, 0.0723),

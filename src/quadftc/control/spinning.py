@@ -327,6 +327,12 @@ class SpinConfig:
     coupling through which the one torque axis damps the other grows with it; but at most
     boost_max_g times m g (on `physical` 0.8 of the pair's top thrust is 1.47 m g; on a
     vehicle with thrust-to-weight 5 it would be 2 m g, and the vehicle climbs metres).
+    thrust_use: the position loop's thrust vector asks for at most this share of the
+    largest collective the rotors left can give in the present spin's distribution, the
+    vertical force first and the horizontal what is left (as PX4's position control does
+    with its MPC_THR_MAX, but without its horizontal margin MPC_THR_XY_MARG, which lost
+    more flights: docs/spinning-flight.md, section 3); 1 asks for no more than the rotors
+    have.
     """
 
     q_rate: Weight = 1.1
@@ -342,6 +348,7 @@ class SpinConfig:
     boost_rate: Annotated[float, bounds(0.0, 1e3)] = 5.0
     boost_time: Annotated[float, bounds(0.0, 60.0)] = 1.0
     boost_max_g: Annotated[float, bounds(0.0, 100.0)] = 1.5
+    thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
 
 
 HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
@@ -676,8 +683,9 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # ---------------------------------------------------------------------- packed tables
 # Header: gains; then one block per lost rotor: grid start and step, the input basis
 # (4 x N_IN), and per grid point a row of G_* values.
-S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX = range(8)
-S_BLOCKS = 8
+(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
+ S_THRUST_USE) = range(9)
+S_BLOCKS = 9
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
@@ -693,7 +701,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
-    out[S_BOOST_MAX] = cfg.boost_max_g
+    out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     for lost in range(1, N_ROTORS + 1):
         rs, points, K, dK = _gain_tables(model, lost, cfg)
         base = S_BLOCKS + (lost - 1) * N_BLOCK
@@ -777,14 +785,6 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         else:
             fz = m * (a + g)
     fz = max(fz, MIN_THRUST_FRACTION * mg)
-    horiz = np.sqrt(fx * fx + fy * fy)
-    lim = np.tan(sc[S_TILT]) * fz
-    if horiz > lim:
-        fx *= lim / horiz
-        fy *= lim / horiz
-    fn = np.sqrt(fx * fx + fy * fy + fz * fz)
-    # The desired thrust direction seen in the body, h = R^T n_des.
-    hx, hy, hz = to_body(R, fx / fn, fy / fn, fz / fn)
 
     # The design frozen at the sensed spin rate (linear interpolation in the table).
     base = S_BLOCKS + (lost - 1) * N_BLOCK
@@ -793,6 +793,26 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     wgt = fidx - j
     row0 = base + B_ROWS + j * N_ROW
     row1 = row0 + N_ROW
+
+    # Vertical first, as PX4's position control: the force may use thrust_use of the largest
+    # collective the design's distribution allows (every working rotor within its top
+    # thrust); the horizontal force gets what fz leaves, within tilt_max of the vertical.
+    omax = vp[V_OMAX]
+    t_top = np.inf
+    for i in range(N_ROTORS):
+        di = _interp(sc, row0, row1, wgt, G_DIST + i)
+        if di > 1e-9:
+            t_top = min(t_top, vp[V_B + i] * omax * omax / di)
+    t_use = sc[S_THRUST_USE] * t_top
+    horiz = np.sqrt(fx * fx + fy * fy)
+    lim = min(np.tan(sc[S_TILT]) * fz, np.sqrt(max(t_use * t_use - fz * fz, 0.0)))
+    if horiz > lim:
+        scale = lim / horiz
+        fx *= scale
+        fy *= scale
+    fn = np.sqrt(fx * fx + fy * fy + fz * fz)
+    # The desired thrust direction seen in the body, h = R^T n_des.
+    hx, hy, hz = to_body(R, fx / fn, fy / fn, fz / fn)
     nx = _interp(sc, row0, row1, wgt, G_AXIS)
     ny = _interp(sc, row0, row1, wgt, G_AXIS + 1)
     nz = _interp(sc, row0, row1, wgt, G_AXIS + 2)
@@ -847,7 +867,6 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
 
     # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
-    omax = vp[V_OMAX]
     rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
     if rate > sc[S_BOOST_RATE] and st[SS_AGE] < sc[S_BOOST_TIME]:
         cap = 0.0
