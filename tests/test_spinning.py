@@ -456,6 +456,21 @@ def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
     assert latched == [1.0, 0.0]
 
 
+def test_physical_survives_an_80_ms_switch_on_the_paper_path():
+    """The envelope's setting on `physical`, every motor lost at 22 s and the switch 80 ms
+    later: the loss has tipped it to about 17 degrees and 7 rad/s by then. Flying the tilted
+    force at tilt_max with the collective clamped at the pair's top, every flight reached
+    the ground (0 of 16 envelope flights from 75 ms); vertical first, each flies on, 0.84-0.89
+    m lower at worst (the path is 1 m up; tilts 83-85 degrees)."""
+    from quadftc.paths import PaperPath
+
+    scns = envelope_scenarios(PHYSICAL, PaperPath(), [0.08], [22.0])
+    assert [s.faults[0].motor for s in scns] == [1, 2, 3, 4]
+    for scn, r in zip(scns, simulate_batch(scns), strict=True):
+        assert not r.metrics["crashed"], scn.faults[0].motor
+        assert r.metrics["altitude_loss_m"] < 0.95, scn.faults[0].motor
+
+
 def test_the_opposite_rotors_entry_does_not_drive_the_pair_to_top_thrust():
     """Past r_on the opposite rotor's share starts from 0 (x^2); a floor -df/d on that share
     drove the collective, and the pair, to top thrust for a tick whenever its difference was
