@@ -175,6 +175,13 @@ def _parser() -> _Parser:
     e.add_argument("--out", default="out/envelope", help="output folder (default: "
                    "out/envelope)")
 
+    at = sub.add_parser("attribute", help="re-fly a campaign's lost flights with one source "
+                        "of trouble removed at a time: ATTRIBUTION.md and attribution.csv")
+    at.add_argument("campaign_dir", metavar="DIR", help="folder written by quadftc campaign")
+    at.add_argument("--max-lost", type=_number("max lost flights", 1.0, hi=10_000.0),
+                    default=10_000, help="re-fly at most this many lost flights, in flight "
+                    "order (default: 10000)")
+
     an = sub.add_parser("animate", help="render a run folder (quadftc run) as a 3-D animation")
     an.add_argument("run_dir", metavar="RUN_DIR", help="folder written by quadftc run")
     an.add_argument("--out", required=True, metavar="FILE", help=".gif, or .mp4 with ffmpeg")
@@ -557,6 +564,22 @@ def _cmd_campaign(a: argparse.Namespace) -> int:
     return run_campaign_cli(a.spec, _check_out(a.out), a.scheduler, _say)
 
 
+def _cmd_attribute(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .studies.attribution import run_attribution_cli
+
+    if a.max_lost != int(a.max_lost):
+        raise InputError(f"--max-lost must be a whole number, got {a.max_lost:g}")
+    folder = _check_out(a.campaign_dir)
+
+    def bar(total: int):
+        return tqdm(total=total, unit="flight", file=sys.stderr, dynamic_ncols=True,
+                    disable=None)
+
+    return run_attribution_cli(folder, int(a.max_lost), _write_staged, _say, bar)
+
+
 def _say(text: str) -> None:
     """Print to stdout; a reader that closed the pipe (quadftc ... | head) is not an error."""
     try:
@@ -572,8 +595,8 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 COMMANDS = {"run": _cmd_run, "paper": _cmd_paper, "campaign": _cmd_campaign,
-            "envelope": _cmd_envelope, "replay": _cmd_replay, "animate": _cmd_animate,
-            "vehicle": _cmd_vehicle}
+            "attribute": _cmd_attribute, "envelope": _cmd_envelope, "replay": _cmd_replay,
+            "animate": _cmd_animate, "vehicle": _cmd_vehicle}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -593,8 +616,8 @@ def main(argv: list[str] | None = None) -> int:
                 _say(__version__)
                 return 0
             if a.command not in COMMANDS:
-                raise InputError("a command is needed: run, paper, campaign, envelope, replay, "
-                                 "animate or vehicle (see quadftc --help)")
+                raise InputError("a command is needed: run, paper, campaign, attribute, envelope, "
+                                 "replay, animate or vehicle (see quadftc --help)")
             return COMMANDS[a.command](a)
     except InputError as e:
         print(f"quadftc: error: {e}", file=sys.stderr)

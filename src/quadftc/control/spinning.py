@@ -475,25 +475,13 @@ def design_point(v: Vehicle, lost: int, r: float, plan: RecoveryPlan,
     """
     rho = _rho_at(plan, r)
     eq = relaxed_hover(v, lost, rho, spin=r, guess=guess)
-    vp = v.pack()
-    mg = v.mass_kg * v.gravity_m_s2
     m = 1 if rho == 0.0 else 2
     N = input_basis(v, lost)[:, :m]
     f0 = np.array(eq.thrusts)
     w0 = np.array(eq.rates)
-    h = JACOBIAN_STEP
     n = 4 + m
     A = np.zeros((n, n))
-    for j in range(2):  # d(p', q') / d(p, q)
-        dw = np.zeros(3)
-        dw[j] = h
-        hi = _rates_dot(v, vp, w0 + dw, f0)
-        lo = _rates_dot(v, vp, w0 - dw, f0)
-        A[0, j], A[1, j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
-    for j in range(m):  # d(p', q') / d(du_j), du in units of m g
-        hi = _rates_dot(v, vp, w0, f0 + N[:, j] * h * mg)
-        lo = _rates_dot(v, vp, w0, f0 - N[:, j] * h * mg)
-        A[0, 4 + j], A[1, 4 + j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
+    A[:2, :2], A[:2, 4:] = _rate_rows(v, w0, f0, N)
     axis = eq.axis
     t1 = np.array([1.0, 0.0, 0.0]) - axis[0] * axis
     t1 /= np.linalg.norm(t1)
@@ -511,6 +499,27 @@ def design_point(v: Vehicle, lost: int, r: float, plan: RecoveryPlan,
         B[4 + j, j] = km
     dist = f0 / f0.sum()
     return DesignPoint(float(r), eq, axis, t1, t2, dist, A, B, m)
+
+
+def _rate_rows(v: Vehicle, w0: np.ndarray, f0: np.ndarray,
+               N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """d(p', q')/d(p, q) and d(p', q')/d(du) (du along the columns of N, in units of m g) of
+    the rate rows of Eq. (8) at body rate w0 and thrusts f0, by central differences."""
+    vp = v.pack()
+    mg = v.mass_kg * v.gravity_m_s2
+    h = JACOBIAN_STEP
+    Jw, Ju = np.zeros((2, 2)), np.zeros((2, N.shape[1]))
+    for j in range(2):
+        dw = np.zeros(3)
+        dw[j] = h
+        hi = _rates_dot(v, vp, w0 + dw, f0)
+        lo = _rates_dot(v, vp, w0 - dw, f0)
+        Jw[:, j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
+    for j in range(N.shape[1]):
+        hi = _rates_dot(v, vp, w0, f0 + N[:, j] * h * mg)
+        lo = _rates_dot(v, vp, w0, f0 - N[:, j] * h * mg)
+        Ju[:, j] = (hi[0] - lo[0]) / (2 * h), (hi[1] - lo[1]) / (2 * h)
+    return Jw, Ju
 
 
 def reduced_model(v: Vehicle, lost: int, r: float,

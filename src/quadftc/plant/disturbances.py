@@ -91,6 +91,17 @@ def wind_step(wc, gust, dt, rng, wind):
 CUT_SIGMA = 3.0  # each factor's standard normal draw is cut at +-3
 
 
+def scaled_inertia(nominal: Vehicle, fi: tuple[float, float, float]) -> Vehicle:
+    """nominal with its principal moments times fi (products of inertia times their geometric
+    mean), each moment held inside the triangle inequality (a rigid body)."""
+    ix, iy, iz = (n * f for n, f in zip(nominal.inertia_kg_m2, fi, strict=True))
+    ix, iy, iz = (min(ix, 0.999 * (iy + iz)), min(iy, 0.999 * (ix + iz)),
+                  min(iz, 0.999 * (ix + iy)))
+    scale = (fi[0] * fi[1] * fi[2]) ** (1 / 3)
+    return nominal.with_(inertia_kg_m2=(ix, iy, iz), products_of_inertia_kg_m2=tuple(
+        p * scale for p in nominal.products_of_inertia_kg_m2))
+
+
 @frozen
 class Uncertainty:
     """Relative standard deviations of the true vehicle's parameters about the model's.
@@ -109,11 +120,7 @@ class Uncertainty:
 
     def _vehicle(self, nominal: Vehicle, fm: float, fi: tuple[float, float, float],
                  fb: float, fd: float, ft: float) -> Vehicle:
-        ix, iy, iz = (n * f for n, f in zip(nominal.inertia_kg_m2, fi, strict=True))
-        # Scaled moments can break the triangle inequality: hold each inside it (rigid body).
-        ix, iy, iz = (min(ix, 0.999 * (iy + iz)), min(iy, 0.999 * (ix + iz)),
-                      min(iz, 0.999 * (ix + iy)))
-        scale = (fi[0] * fi[1] * fi[2]) ** (1 / 3)
+        inertia = scaled_inertia(nominal, fi)
         rotors = tuple(r if r.thrust_coefficient is None and r.drag_torque_coefficient is None
                        else r.__class__(r.position_m, r.direction,
                                         None if r.thrust_coefficient is None
@@ -122,10 +129,8 @@ class Uncertainty:
                                         else r.drag_torque_coefficient * fd)
                        for r in nominal.rotors)
         down = nominal.motor_time_constant_down_s
-        return nominal.with_(
-            mass_kg=nominal.mass_kg * fm, inertia_kg_m2=(ix, iy, iz),
-            products_of_inertia_kg_m2=tuple(p * scale for p in nominal.products_of_inertia_kg_m2),
-            thrust_coefficient=nominal.thrust_coefficient * fb,
+        return inertia.with_(
+            mass_kg=nominal.mass_kg * fm, thrust_coefficient=nominal.thrust_coefficient * fb,
             drag_torque_coefficient=nominal.drag_torque_coefficient * fd, rotors=rotors,
             motor_time_constant_s=nominal.motor_time_constant_s * ft,
             motor_time_constant_down_s=None if down is None else down * ft)
