@@ -332,7 +332,10 @@ class SpinConfig:
     vertical force first and the horizontal what is left (as PX4's position control does
     with its MPC_THR_MAX, but without its horizontal margin MPC_THR_XY_MARG, which lost
     more flights: docs/spinning-flight.md, section 3); 1 asks for no more than the rotors
-    have.
+    have. inertia_error: near the uncontrollable spin r* the two-rotor gains are chosen in
+    flight among designs for I_z - (I_x + I_y) / 2 off the model's by up to this fraction
+    (seven hypotheses), by the coupling measured from the gyro since the switch (0: the
+    model's design only; docs/spinning-flight.md, section 2).
     """
 
     q_rate: Weight = 1.1
@@ -349,6 +352,7 @@ class SpinConfig:
     boost_time: Annotated[float, bounds(0.0, 60.0)] = 1.0
     boost_max_g: Annotated[float, bounds(0.0, 100.0)] = 1.5
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
+    inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
 
 
 HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
@@ -645,20 +649,141 @@ def _cap_unactuated(v: Vehicle, lost: int, plan: RecoveryPlan, rs: np.ndarray,
     commands an actuated rate that tips the vehicle over (docs/spinning-flight.md,
     section 2)."""
     r_star = uncontrollable_spin(v, lost)
-    i_eq = int(np.argmin(np.abs(rs - plan.steady.spin)))
-    if r_star == 0.0 or points[i_eq].m != 1:
+    levels = _cap_levels(rs, points, K, plan)
+    if r_star == 0.0 or levels is None:
         return
-    u, eu = _unactuated(points[i_eq])
-    k_rate, k_tilt = abs(K[i_eq, 0, :2] @ u), abs(K[i_eq, 0, 2:4] @ eu)
     for i, d in enumerate(points):
         if not 0.0 <= rs[i] / r_star < 1.0 or d.m != 1:
             continue
-        u, eu = _unactuated(d)
-        kr, ke = K[i, 0, :2] @ u, K[i, 0, 2:4] @ eu
-        if abs(kr) > k_rate:
-            K[i, 0, :2] -= (kr - np.sign(kr) * k_rate) * u
-        if abs(ke) > k_tilt:
-            K[i, 0, 2:4] -= (ke - np.sign(ke) * k_tilt) * eu
+        _cap_row(K[i, 0], d, *levels)
+
+
+def _cap_levels(rs: np.ndarray, points: list, K: np.ndarray,
+                plan: RecoveryPlan) -> tuple[float, float] | None:
+    """The cap's levels: the steady design's gains on the unactuated rate and on the tilt it
+    drives (None where the steady design has three rotors)."""
+    i_eq = int(np.argmin(np.abs(rs - plan.steady.spin)))
+    if points[i_eq].m != 1:
+        return None
+    u, eu = _unactuated(points[i_eq])
+    return abs(K[i_eq, 0, :2] @ u), abs(K[i_eq, 0, 2:4] @ eu)
+
+
+def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> None:
+    """Cap the one input's gains k on (dp, dq, e1, e2) at the levels (in place)."""
+    u, eu = _unactuated(d)
+    kr, ke = k[:2] @ u, k[2:4] @ eu
+    if abs(kr) > k_rate:
+        k[:2] -= (kr - np.sign(kr) * k_rate) * u
+    if abs(ke) > k_tilt:
+        k[2:4] -= (ke - np.sign(ke) * k_tilt) * eu
+
+
+N_HYP = 7  # inertia hypotheses of the adaptive band, evenly over +-inertia_error
+N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
+BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
+
+
+def hypothesis_vehicle(v: Vehicle, g: float) -> Vehicle:
+    """v with I_z - (I_x + I_y) / 2 times (1 + g) (I_z held inside the triangle
+    inequality)."""
+    from ..plant.disturbances import scaled_inertia
+
+    ix, iy, iz = v.inertia_kg_m2
+    im = 0.5 * (ix + iy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scaled_inertia(v, (1.0, 1.0, (im + (iz - im) * (1.0 + g)) / iz))
+
+
+@dataclasses.dataclass(frozen=True)
+class Hypotheses:
+    """Per grid point of a two-rotor table: the unit directions a (the pair's input drives
+    it) and u (across it) in the (p, q) plane, the unactuated coupling c = u . J_w a [1/s] of
+    the model and its slope dc/dg in the hypothesis g, whether the point is in the band, and
+    the LQR gains (N_HYP, N_HK) designed for each hypothesis."""
+
+    u: np.ndarray
+    a: np.ndarray
+    c0: np.ndarray
+    dc: np.ndarray
+    band: np.ndarray
+    K: np.ndarray
+
+
+def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
+               points: list[DesignPoint], K_model: np.ndarray) -> Hypotheses:
+    """The adaptive band's tables (see SpinConfig.inertia_error): at each two-rotor point of
+    the grid, the design at its own spin for each of N_HYP inertia hypotheses, linearised at
+    the model's quasi-equilibrium (the hypothesis changes the rate rows of Eq. 8 only). The
+    band: the spins between the smallest and largest r* of the hypotheses (where c changes
+    sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
+    u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
+    c0, dc = np.zeros(N_GRID), np.zeros(N_GRID)
+    band = np.zeros(N_GRID, dtype=bool)
+    K = np.zeros((N_GRID, N_HYP, N_HK))
+    G = cfg.inertia_error
+    if G <= 0.0:
+        return Hypotheses(u, a, c0, dc, band, K)
+    gs = np.linspace(-G, G, N_HYP)
+    vhs = [hypothesis_vehicle(v, float(g)) for g in gs]
+    plan = recovery_plan(v, lost, cfg)
+    N = input_basis(v, lost)[:, :1]
+    cs = np.full((N_GRID, N_HYP), np.nan)
+    designs: list[DesignPoint | None] = []
+    for i in range(N_GRID):
+        d = None
+        if points[i].m == 1:
+            d = design_point(v, lost, float(rs[i]), plan, points[i].hover)
+            if d.hover.residual > 1e-6 or d.m != 1:
+                d = None
+        designs.append(d)
+        if d is None:
+            continue
+        w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
+        _, ju = _rate_rows(v, w0, f0, N)
+        a[i] = ju[:, 0] / np.linalg.norm(ju[:, 0])
+        u[i] = (-a[i, 1], a[i, 0])
+        for h, vh in enumerate(vhs):
+            jw, _ = _rate_rows(vh, w0, f0, N)
+            cs[i, h] = u[i] @ jw @ a[i]
+        c0[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ a[i]
+        dc[i] = (cs[i, -1] - cs[i, 0]) / (2.0 * G)
+    # r* of each hypothesis: where its coupling changes sign along the grid; below it the
+    # coupling has the sign it has at r = 0.
+    ok = np.isfinite(cs[:, 0])
+    i0 = int(np.argmin(np.where(ok, np.abs(rs), np.inf)))
+    c_start = cs[i0]
+    stars = []
+    for h in range(N_HYP):
+        c = cs[:, h]
+        for i in range(N_GRID - 1):
+            if ok[i] and ok[i + 1] and c[i] * c[i + 1] <= 0.0 and c[i] != c[i + 1]:
+                stars.append(abs(rs[i] + (rs[i + 1] - rs[i]) * c[i] / (c[i] - c[i + 1])))
+    if not stars:
+        return Hypotheses(u, a, c0, dc, band, K)
+    lo, hi = min(stars) / BAND_WIDEN, max(stars) * BAND_WIDEN
+    # Below its own r* a hypothesis's gains are capped as the model's are (_cap_unactuated).
+    levels = _cap_levels(rs, points, K_model, plan)
+    for i in range(N_GRID):
+        d = designs[i]
+        if d is None or not lo <= abs(rs[i]) <= hi:
+            continue
+        w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
+        try:
+            for h, vh in enumerate(vhs):
+                A = d.A.copy()
+                A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
+                dh = dataclasses.replace(d, A=A)
+                k = _lqr(dh, cfg)[0]
+                if levels is not None and cs[i, h] * c_start[h] > 0.0:
+                    _cap_row(k, dh, *levels)
+                K[i, h] = k[:N_HK]
+        except (np.linalg.LinAlgError, ValueError):
+            K[i] = 0.0
+            continue
+        band[i] = np.isfinite(K[i]).all()
+    return Hypotheses(u, a, c0, dc, band, K)
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -693,12 +818,18 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # Header: gains; then one block per lost rotor: grid start and step, the input basis
 # (4 x N_IN), and per grid point a row of G_* values.
 (S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
- S_THRUST_USE) = range(9)
-S_BLOCKS = 9
+ S_THRUST_USE, S_INERTIA_ERR) = range(10)
+S_BLOCKS = 10
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
-N_ROW = G_DU_LIM + 1
+G_U = G_DU_LIM + 1  # the adaptive band (`hypotheses`): u, a, c0, dc/dg, band flag, gains
+G_A = G_U + 2
+G_C0 = G_A + 2
+G_DC = G_C0 + 1
+G_BAND = G_DC + 1
+G_HK = G_BAND + 1
+N_ROW = G_HK + N_HYP * N_HK
 B_R0, B_STEP, B_BASIS = 0, 1, 2
 B_ROWS = B_BASIS + N_ROTORS * N_IN
 N_BLOCK = B_ROWS + N_GRID * N_ROW
@@ -711,8 +842,10 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
+    out[S_INERTIA_ERR] = cfg.inertia_error
     for lost in range(1, N_ROTORS + 1):
         rs, points, K, dK = _gain_tables(model, lost, cfg)
+        hy = hypotheses(model, lost, cfg, rs, points, K)
         base = S_BLOCKS + (lost - 1) * N_BLOCK
         out[base + B_R0] = rs[0]
         out[base + B_STEP] = rs[1] - rs[0]
@@ -727,6 +860,10 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
             out[row + G_K:row + G_DK] = K[i].ravel()
             out[row + G_DK:row + G_DU_LIM] = dK[i, 0, :4]
             out[row + G_DU_LIM] = differential_authority(model, lost, d)
+            out[row + G_U:row + G_U + 2], out[row + G_A:row + G_A + 2] = hy.u[i], hy.a[i]
+            out[row + G_C0], out[row + G_DC] = hy.c0[i], hy.dc[i]
+            out[row + G_BAND] = float(hy.band[i])
+            out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
     out.flags.writeable = False
     return out
 
@@ -739,12 +876,54 @@ def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
 # Controller state slots (its own array).
 SS_INIT, SS_PD, SS_INT, SS_PDD, SS_AGE = 0, 1, 4, 7, 10
 SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (latched)
-N_SPIN_STATE = 12
+# The coupling estimate: low-passed u . w and a . (w - w_eq); sums of phi^2, phi rho, rho^2, n.
+SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N = 12, 13, 14, 15, 16, 17
+N_SPIN_STATE = 18
+EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
+EST_MIN_N = 50  # ticks of data before the estimate is used
+EST_SE = 0.25  # used once its standard error is below this fraction of inertia_error
 
 
 @jit_inline
 def _interp(sc, row0, row1, wgt, k):
     return (1.0 - wgt) * sc[row0 + k] + wgt * sc[row1 + k]
+
+
+@jit_inline
+def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, first, dt):
+    """The inertia hypothesis g from the gyro since the switch, or -1e10 while there is not
+    enough data. Across the pair's axis (u) no input acts: (u . w)' = c x, x = a . (w - w_eq),
+    c = c0 + g dc/dg; both sides low-passed alike (EST_TAU_S), least squares in g."""
+    G = sc[S_INERTIA_ERR]
+    if first:
+        for k in range(SS_YF, SS_N + 1):
+            st[k] = 0.0
+    dc = _interp(sc, row0, row1, wgt, G_DC)
+    if G <= 0.0 or sc[row0 + G_DC] == 0.0 or sc[row1 + G_DC] == 0.0:
+        return -1e10
+    yu = _interp(sc, row0, row1, wgt, G_U) * y[E_P] + _interp(sc, row0, row1, wgt, G_U + 1) * y[E_Q]
+    xa = _interp(sc, row0, row1, wgt, G_A) * z0 + _interp(sc, row0, row1, wgt, G_A + 1) * z1
+    if st[SS_N] < 0.5 and st[SS_PP] == 0.0 and st[SS_YF] == 0.0:
+        st[SS_YF], st[SS_XF] = yu, xa
+        st[SS_N] = 0.5  # filters started
+        return -1e10
+    ydot = (yu - st[SS_YF]) / EST_TAU_S  # derivative of the low-passed u . w
+    phi = dc * st[SS_XF]
+    rho = ydot - _interp(sc, row0, row1, wgt, G_C0) * st[SS_XF]
+    k = dt / EST_TAU_S
+    st[SS_YF] += k * (yu - st[SS_YF])
+    st[SS_XF] += k * (xa - st[SS_XF])
+    st[SS_PP] += phi * phi
+    st[SS_PR] += phi * rho
+    st[SS_RR] += rho * rho
+    st[SS_N] += 1.0
+    if st[SS_N] < EST_MIN_N or st[SS_PP] <= 0.0:
+        return -1e10
+    g = st[SS_PR] / st[SS_PP]
+    var = max(st[SS_RR] - g * st[SS_PR], 0.0) / (st[SS_N] - 1.0) / st[SS_PP]
+    if np.sqrt(var) > EST_SE * G:
+        return -1e10
+    return min(G, max(-G, g))
 
 
 @jit_inline
@@ -874,6 +1053,19 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         c1 -= (_interp(sc, row0, row1, wgt, G_DK) * z0 + _interp(sc, row0, row1, wgt, G_DK + 1) * z1
                + _interp(sc, row0, row1, wgt, G_DK + 2) * e1
                + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
+    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, first, dt)
+    if g_hat > -1e9 and sc[row0 + G_BAND] > 0.5 and sc[row1 + G_BAND] > 0.5:
+        # In the band the design of the estimated hypothesis flies (`hypotheses`).
+        G = sc[S_INERTIA_ERR]
+        hp = (g_hat + G) / (2.0 * G) * (N_HYP - 1)
+        h0 = min(int(hp), N_HYP - 2)
+        hw = hp - h0
+        c1 = 0.0
+        for k in range(N_HK):
+            zk = z0 if k == 0 else z1 if k == 1 else e1 if k == 2 else e2 if k == 3 else du1
+            off = G_HK + h0 * N_HK + k
+            c1 -= ((1.0 - hw) * _interp(sc, row0, row1, wgt, off)
+                   + hw * _interp(sc, row0, row1, wgt, off + N_HK)) * zk
 
     # Recovery boost: more rotor momentum, more gyroscopic authority (see SpinConfig).
     rate = np.sqrt(y[E_P] * y[E_P] + y[E_Q] * y[E_Q])
