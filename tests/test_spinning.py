@@ -271,11 +271,13 @@ def test_gyro_range_clips_sensed_rates():
 
 
 @pytest.mark.parametrize("motor", [1, 2, 3, 4])
-def test_recovery_boost_trades_peak_error_for_height(motor):
+def test_recovery_boost_saves_height_within_the_peak_error_target(motor):
     """The spin-up thrust boost (SpinConfig.boost: at least that fraction of the rotors' top
     thrust while |(p, q)| > boost_rate in the first boost_time) after a loss at 22 s in the
-    report's setting: height lost 0.051-0.053 m with it, 0.082-0.088 m without; peak error
-    0.30-0.32 m with it, 0.26-0.28 m without (all four motors, measured 2026-12-15)."""
+    report's setting: height lost 0.051-0.053 m with it, 0.081-0.088 m without; peak error
+    0.274-0.296 m with it, 0.263-0.279 m without, under issue 8's 0.3 m (all four motors,
+    measured 2026-12-15, ninth session; 0.30-0.32 m with it before the adaptive band of
+    section 2)."""
     from quadftc._schema import replace
 
     scn = PHYSICAL_STUDY.with_(faults=Fault(motor, 22.0), duration=26.0, log_every=0)
@@ -284,7 +286,7 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
     assert not on["crashed"] and not off["crashed"]
     assert on["altitude_loss_m"] < 0.06
     assert off["altitude_loss_m"] > 0.075
-    assert off["max_error_post_fault_m"] < on["max_error_post_fault_m"]
+    assert on["max_error_post_fault_m"] < 0.3 and off["max_error_post_fault_m"] < 0.3
 
 
 def _spin_command(v, cfg, lost, e, ez=0.0):

@@ -700,13 +700,18 @@ def hypothesis_vehicle(v: Vehicle, g: float) -> Vehicle:
 class Hypotheses:
     """Per grid point of a two-rotor table: the unit directions a (the pair's input drives
     it) and u (across it) in the (p, q) plane, the unactuated coupling c = u . J_w a [1/s] of
-    the model and its slope dc/dg in the hypothesis g, whether the point is in the band, and
-    the LQR gains (N_HYP, N_HK) designed for each hypothesis."""
+    the model and its slope dc/dg in the hypothesis g, the collective's effect on (u . w)'
+    [rad/s^2 per m g], the coupling of (u . w)' to u . w itself [1/s], the slope of c in the
+    collective (through the rotors' momentum) [1/s per m g], whether the point is in the
+    band, and the LQR gains (N_HYP, N_HK) designed for each hypothesis."""
 
     u: np.ndarray
     a: np.ndarray
     c0: np.ndarray
     dc: np.ndarray
+    ct: np.ndarray
+    cuu: np.ndarray
+    dct: np.ndarray
     band: np.ndarray
     K: np.ndarray
 
@@ -719,12 +724,12 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
-    c0, dc = np.zeros(N_GRID), np.zeros(N_GRID)
+    c0, dc, ct, cuu, dct = (np.zeros(N_GRID) for _ in range(5))
     band = np.zeros(N_GRID, dtype=bool)
     K = np.zeros((N_GRID, N_HYP, N_HK))
     G = cfg.inertia_error
     if G <= 0.0:
-        return Hypotheses(u, a, c0, dc, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
     gs = np.linspace(-G, G, N_HYP)
     vhs = [hypothesis_vehicle(v, float(g)) for g in gs]
     plan = recovery_plan(v, lost, cfg)
@@ -749,6 +754,10 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             cs[i, h] = u[i] @ jw @ a[i]
         c0[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ a[i]
         dc[i] = (cs[i, -1] - cs[i, 0]) / (2.0 * G)
+        ct[i] = u[i] @ _rate_rows(v, w0, f0, (f0 / f0.sum())[:, None])[1][:, 0]
+        cuu[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ u[i]
+        up, dn = (u[i] @ _rate_rows(v, w0, f0 * (1.0 + s), N)[0] @ a[i] for s in (0.05, -0.05))
+        dct[i] = (up - dn) / (0.1 * f0.sum() / (v.mass_kg * v.gravity_m_s2))
     # r* of each hypothesis: where its coupling changes sign along the grid; below it the
     # coupling has the sign it has at r = 0.
     ok = np.isfinite(cs[:, 0])
@@ -761,29 +770,47 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             if ok[i] and ok[i + 1] and c[i] * c[i + 1] <= 0.0 and c[i] != c[i + 1]:
                 stars.append(abs(rs[i] + (rs[i + 1] - rs[i]) * c[i] / (c[i] - c[i + 1])))
     if not stars:
-        return Hypotheses(u, a, c0, dc, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
     lo, hi = min(stars) / BAND_WIDEN, max(stars) * BAND_WIDEN
     # Below its own r* a hypothesis's gains are capped as the model's are (_cap_unactuated).
     levels = _cap_levels(rs, points, K_model, plan)
+    # A gain that explodes next to a hypothesis's r* is held at its nearest good neighbour's,
+    # by the model table's rule (GAIN_CAP times the table's medians, _gain_tables).
+    two = [i for i in range(N_GRID) if points[i].m == 1]
+    norm_cap = GAIN_CAP * np.median(np.linalg.norm(K_model.reshape(N_GRID, -1), axis=1))
+    ku_cap = GAIN_CAP * np.median([abs(K_model[i, 0, :2] @ _unactuated(points[i])[0])
+                                   for i in two])
+    good = np.zeros((N_GRID, N_HYP), dtype=bool)
     for i in range(N_GRID):
         d = designs[i]
         if d is None or not lo <= abs(rs[i]) <= hi:
             continue
+        band[i] = True
         w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
-        try:
-            for h, vh in enumerate(vhs):
-                A = d.A.copy()
-                A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
-                dh = dataclasses.replace(d, A=A)
+        for h, vh in enumerate(vhs):
+            A = d.A.copy()
+            A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
+            dh = dataclasses.replace(d, A=A)
+            try:
                 k = _lqr(dh, cfg)[0]
-                if levels is not None and cs[i, h] * c_start[h] > 0.0:
-                    _cap_row(k, dh, *levels)
-                K[i, h] = k[:N_HK]
-        except (np.linalg.LinAlgError, ValueError):
-            K[i] = 0.0
-            continue
-        band[i] = np.isfinite(K[i]).all()
-    return Hypotheses(u, a, c0, dc, band, K)
+            except (np.linalg.LinAlgError, ValueError):
+                continue  # not stabilisable: this hypothesis's r*
+            if levels is not None and cs[i, h] * c_start[h] > 0.0:
+                _cap_row(k, dh, *levels)
+            K[i, h] = k[:N_HK]
+            good[i, h] = (np.linalg.norm(k) <= norm_cap
+                          and abs(k[:2] @ _unactuated(dh)[0]) <= ku_cap)
+    for h in range(N_HYP):
+        ok = np.flatnonzero(good[:, h])
+        for i in np.flatnonzero(band & ~good[:, h]):
+            if ok.size == 0:
+                band[i] = False
+            else:
+                K[i, h] = K[ok[np.argmin(np.abs(ok - i))], h]
+    # The model's own hypothesis (g = 0) flies the model's table.
+    K[band, N_HYP // 2] = K_model[band, 0, :N_HK]
+    K[~band] = 0.0
+    return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -827,7 +854,11 @@ G_U = G_DU_LIM + 1  # the adaptive band (`hypotheses`): u, a, c0, dc/dg, band fl
 G_A = G_U + 2
 G_C0 = G_A + 2
 G_DC = G_C0 + 1
-G_BAND = G_DC + 1
+G_CT = G_DC + 1
+G_T0 = G_CT + 1  # the design's collective [m g]
+G_CUU = G_T0 + 1
+G_DCT = G_CUU + 1
+G_BAND = G_DCT + 1
 G_HK = G_BAND + 1
 N_ROW = G_HK + N_HYP * N_HK
 B_R0, B_STEP, B_BASIS = 0, 1, 2
@@ -861,7 +892,10 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
             out[row + G_DK:row + G_DU_LIM] = dK[i, 0, :4]
             out[row + G_DU_LIM] = differential_authority(model, lost, d)
             out[row + G_U:row + G_U + 2], out[row + G_A:row + G_A + 2] = hy.u[i], hy.a[i]
-            out[row + G_C0], out[row + G_DC] = hy.c0[i], hy.dc[i]
+            out[row + G_C0], out[row + G_DC], out[row + G_CT] = hy.c0[i], hy.dc[i], hy.ct[i]
+            out[row + G_T0] = float(np.sum(d.hover.thrusts)) / (model.mass_kg
+                                                                 * model.gravity_m_s2)
+            out[row + G_CUU], out[row + G_DCT] = hy.cuu[i], hy.dct[i]
             out[row + G_BAND] = float(hy.band[i])
             out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
     out.flags.writeable = False
@@ -877,8 +911,9 @@ def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
 SS_INIT, SS_PD, SS_INT, SS_PDD, SS_AGE = 0, 1, 4, 7, 10
 SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (latched)
 # The coupling estimate: low-passed u . w and a . (w - w_eq); sums of phi^2, phi rho, rho^2, n.
-SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N = 12, 13, 14, 15, 16, 17
-N_SPIN_STATE = 18
+SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 12, 13, 14, 15, 16, 17, 18
+SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error (diagnostic)
+N_SPIN_STATE = 21
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_N = 50  # ticks of data before the estimate is used
 EST_SE = 0.25  # used once its standard error is below this fraction of inertia_error
@@ -890,29 +925,33 @@ def _interp(sc, row0, row1, wgt, k):
 
 
 @jit_inline
-def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, first, dt):
+def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, first, dt):
     """The inertia hypothesis g from the gyro since the switch, or -1e10 while there is not
-    enough data. Across the pair's axis (u) no input acts: (u . w)' = c x, x = a . (w - w_eq),
-    c = c0 + g dc/dg; both sides low-passed alike (EST_TAU_S), least squares in g."""
+    enough data. Across the pair's axis (u) the pair's difference does not act: with z = w -
+    w_eq, (u . z)' = c (a . z) + c_uu (u . z) + c_T dT, c = c0 + c_dT dT + g dc/dg, dT the
+    collective's deviation; all low-passed alike (EST_TAU_S), least squares in g."""
     G = sc[S_INERTIA_ERR]
     if first:
-        for k in range(SS_YF, SS_N + 1):
+        for k in range(SS_YF, SS_G_SE + 1):
             st[k] = 0.0
     dc = _interp(sc, row0, row1, wgt, G_DC)
     if G <= 0.0 or sc[row0 + G_DC] == 0.0 or sc[row1 + G_DC] == 0.0:
         return -1e10
-    yu = _interp(sc, row0, row1, wgt, G_U) * y[E_P] + _interp(sc, row0, row1, wgt, G_U + 1) * y[E_Q]
+    yu = _interp(sc, row0, row1, wgt, G_U) * z0 + _interp(sc, row0, row1, wgt, G_U + 1) * z1
     xa = _interp(sc, row0, row1, wgt, G_A) * z0 + _interp(sc, row0, row1, wgt, G_A + 1) * z1
     if st[SS_N] < 0.5 and st[SS_PP] == 0.0 and st[SS_YF] == 0.0:
-        st[SS_YF], st[SS_XF] = yu, xa
+        st[SS_YF], st[SS_XF], st[SS_TF] = yu, xa, dT
         st[SS_N] = 0.5  # filters started
         return -1e10
-    ydot = (yu - st[SS_YF]) / EST_TAU_S  # derivative of the low-passed u . w
+    ydot = (yu - st[SS_YF]) / EST_TAU_S  # derivative of the low-passed u . (w - w_eq)
     phi = dc * st[SS_XF]
-    rho = ydot - _interp(sc, row0, row1, wgt, G_C0) * st[SS_XF]
+    c = _interp(sc, row0, row1, wgt, G_C0) + _interp(sc, row0, row1, wgt, G_DCT) * st[SS_TF]
+    rho = (ydot - c * st[SS_XF] - _interp(sc, row0, row1, wgt, G_CT) * st[SS_TF]
+           - _interp(sc, row0, row1, wgt, G_CUU) * st[SS_YF])
     k = dt / EST_TAU_S
     st[SS_YF] += k * (yu - st[SS_YF])
     st[SS_XF] += k * (xa - st[SS_XF])
+    st[SS_TF] += k * (dT - st[SS_TF])
     st[SS_PP] += phi * phi
     st[SS_PR] += phi * rho
     st[SS_RR] += rho * rho
@@ -920,8 +959,9 @@ def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, first, dt):
     if st[SS_N] < EST_MIN_N or st[SS_PP] <= 0.0:
         return -1e10
     g = st[SS_PR] / st[SS_PP]
-    var = max(st[SS_RR] - g * st[SS_PR], 0.0) / (st[SS_N] - 1.0) / st[SS_PP]
-    if np.sqrt(var) > EST_SE * G:
+    se = np.sqrt(max(st[SS_RR] - g * st[SS_PR], 0.0) / (st[SS_N] - 1.0) / st[SS_PP])
+    st[SS_G], st[SS_G_SE] = g, se
+    if se > EST_SE * G:
         return -1e10
     return min(G, max(-G, g))
 
@@ -1053,7 +1093,8 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         c1 -= (_interp(sc, row0, row1, wgt, G_DK) * z0 + _interp(sc, row0, row1, wgt, G_DK + 1) * z1
                + _interp(sc, row0, row1, wgt, G_DK + 2) * e1
                + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
-    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, first, dt)
+    dT = fsum / mg - _interp(sc, row0, row1, wgt, G_T0)  # the collective's deviation [m g]
+    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, first, dt)
     if g_hat > -1e9 and sc[row0 + G_BAND] > 0.5 and sc[row1 + G_BAND] > 0.5:
         # In the band the design of the estimated hypothesis flies (`hypotheses`).
         G = sc[S_INERTIA_ERR]
