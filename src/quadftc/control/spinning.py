@@ -48,6 +48,7 @@ from ..plant.model import (
     E_Y,
     E_Z,
     euler_matrices,
+    net_rotor_speed,
     rate_model,
     to_body,
     to_earth,
@@ -702,8 +703,9 @@ class Hypotheses:
     it) and u (across it) in the (p, q) plane, the unactuated coupling c = u . J_w a [1/s] of
     the model and its slope dc/dg in the hypothesis g, the collective's effect on (u . w)'
     [rad/s^2 per m g], the coupling of (u . w)' to u . w itself [1/s], the slope of c in the
-    collective (through the rotors' momentum) [1/s per m g], whether the point is in the
-    band, and the LQR gains (N_HYP, N_HK) designed for each hypothesis."""
+    net rotor speed (Eq. 9: the rotors' momentum) [1/s per rad/s] and that speed at the
+    design [rad/s], whether the point is in the band, and the LQR gains (N_HYP, N_HK)
+    designed for each hypothesis."""
 
     u: np.ndarray
     a: np.ndarray
@@ -712,6 +714,7 @@ class Hypotheses:
     ct: np.ndarray
     cuu: np.ndarray
     dct: np.ndarray
+    om0: np.ndarray
     band: np.ndarray
     K: np.ndarray
 
@@ -724,12 +727,12 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
-    c0, dc, ct, cuu, dct = (np.zeros(N_GRID) for _ in range(5))
+    c0, dc, ct, cuu, dct, om0 = (np.zeros(N_GRID) for _ in range(6))
     band = np.zeros(N_GRID, dtype=bool)
     K = np.zeros((N_GRID, N_HYP, N_HK))
     G = cfg.inertia_error
     if G <= 0.0:
-        return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
     gs = np.linspace(-G, G, N_HYP)
     vhs = [hypothesis_vehicle(v, float(g)) for g in gs]
     plan = recovery_plan(v, lost, cfg)
@@ -757,7 +760,8 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
         ct[i] = u[i] @ _rate_rows(v, w0, f0, (f0 / f0.sum())[:, None])[1][:, 0]
         cuu[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ u[i]
         up, dn = (u[i] @ _rate_rows(v, w0, f0 * (1.0 + s), N)[0] @ a[i] for s in (0.05, -0.05))
-        dct[i] = (up - dn) / (0.1 * f0.sum() / (v.mass_kg * v.gravity_m_s2))
+        dct[i] = (up - dn) / (_net(v, f0 * 1.05) - _net(v, f0 * 0.95))
+        om0[i] = _net(v, f0)
     # r* of each hypothesis: where its coupling changes sign along the grid; below it the
     # coupling has the sign it has at r = 0.
     ok = np.isfinite(cs[:, 0])
@@ -770,7 +774,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             if ok[i] and ok[i + 1] and c[i] * c[i + 1] <= 0.0 and c[i] != c[i + 1]:
                 stars.append(abs(rs[i] + (rs[i + 1] - rs[i]) * c[i] / (c[i] - c[i + 1])))
     if not stars:
-        return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
     lo, hi = min(stars) / BAND_WIDEN, max(stars) * BAND_WIDEN
     # Below its own r* a hypothesis's gains are capped as the model's are (_cap_unactuated).
     levels = _cap_levels(rs, points, K_model, plan)
@@ -781,9 +785,10 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     ku_cap = GAIN_CAP * np.median([abs(K_model[i, 0, :2] @ _unactuated(points[i])[0])
                                    for i in two])
     good = np.zeros((N_GRID, N_HYP), dtype=bool)
+    spin_sign = np.sign(plan.steady.spin)
     for i in range(N_GRID):
         d = designs[i]
-        if d is None or not lo <= abs(rs[i]) <= hi:
+        if d is None or rs[i] * spin_sign <= 0.0 or not lo <= abs(rs[i]) <= hi:
             continue
         band[i] = True
         w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
@@ -810,7 +815,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     # The model's own hypothesis (g = 0) flies the model's table.
     K[band, N_HYP // 2] = K_model[band, 0, :N_HK]
     K[~band] = 0.0
-    return Hypotheses(u, a, c0, dc, ct, cuu, dct, band, K)
+    return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -858,7 +863,8 @@ G_CT = G_DC + 1
 G_T0 = G_CT + 1  # the design's collective [m g]
 G_CUU = G_T0 + 1
 G_DCT = G_CUU + 1
-G_BAND = G_DCT + 1
+G_OM0 = G_DCT + 1
+G_BAND = G_OM0 + 1
 G_HK = G_BAND + 1
 N_ROW = G_HK + N_HYP * N_HK
 B_R0, B_STEP, B_BASIS = 0, 1, 2
@@ -895,7 +901,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
             out[row + G_C0], out[row + G_DC], out[row + G_CT] = hy.c0[i], hy.dc[i], hy.ct[i]
             out[row + G_T0] = float(np.sum(d.hover.thrusts)) / (model.mass_kg
                                                                  * model.gravity_m_s2)
-            out[row + G_CUU], out[row + G_DCT] = hy.cuu[i], hy.dct[i]
+            out[row + G_CUU], out[row + G_DCT], out[row + G_OM0] = hy.cuu[i], hy.dct[i], hy.om0[i]
             out[row + G_BAND] = float(hy.band[i])
             out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
     out.flags.writeable = False
@@ -913,9 +919,11 @@ SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (la
 # The coupling estimate: low-passed u . w and a . (w - w_eq); sums of phi^2, phi rho, rho^2, n.
 SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 12, 13, 14, 15, 16, 17, 18
 SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error (diagnostic)
-N_SPIN_STATE = 21
+SS_OF = 21  # low-passed net rotor speed deviation [rad/s]
+N_SPIN_STATE = 22
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_N = 50  # ticks of data before the estimate is used
+EST_MEMORY_S = 0.5  # [s] time constant of the estimate's forgetting
 EST_SE = 0.25  # used once its standard error is below this fraction of inertia_error
 
 
@@ -925,14 +933,15 @@ def _interp(sc, row0, row1, wgt, k):
 
 
 @jit_inline
-def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, first, dt):
+def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt):
     """The inertia hypothesis g from the gyro since the switch, or -1e10 while there is not
     enough data. Across the pair's axis (u) the pair's difference does not act: with z = w -
-    w_eq, (u . z)' = c (a . z) + c_uu (u . z) + c_T dT, c = c0 + c_dT dT + g dc/dg, dT the
-    collective's deviation; all low-passed alike (EST_TAU_S), least squares in g."""
+    w_eq, (u . z)' = c (a . z) + c_uu (u . z) + c_T dT, c = c0 + c_Om dOm + g dc/dg, dT the
+    collective's deviation, dOm the net rotor speed's (Eq. 9); all low-passed alike
+    (EST_TAU_S), least squares in g with forgetting (EST_MEMORY_S)."""
     G = sc[S_INERTIA_ERR]
     if first:
-        for k in range(SS_YF, SS_G_SE + 1):
+        for k in range(SS_YF, SS_OF + 1):
             st[k] = 0.0
     dc = _interp(sc, row0, row1, wgt, G_DC)
     if G <= 0.0 or sc[row0 + G_DC] == 0.0 or sc[row1 + G_DC] == 0.0:
@@ -940,22 +949,24 @@ def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, first, dt):
     yu = _interp(sc, row0, row1, wgt, G_U) * z0 + _interp(sc, row0, row1, wgt, G_U + 1) * z1
     xa = _interp(sc, row0, row1, wgt, G_A) * z0 + _interp(sc, row0, row1, wgt, G_A + 1) * z1
     if st[SS_N] < 0.5 and st[SS_PP] == 0.0 and st[SS_YF] == 0.0:
-        st[SS_YF], st[SS_XF], st[SS_TF] = yu, xa, dT
+        st[SS_YF], st[SS_XF], st[SS_TF], st[SS_OF] = yu, xa, dT, dom
         st[SS_N] = 0.5  # filters started
         return -1e10
     ydot = (yu - st[SS_YF]) / EST_TAU_S  # derivative of the low-passed u . (w - w_eq)
     phi = dc * st[SS_XF]
-    c = _interp(sc, row0, row1, wgt, G_C0) + _interp(sc, row0, row1, wgt, G_DCT) * st[SS_TF]
+    c = _interp(sc, row0, row1, wgt, G_C0) + _interp(sc, row0, row1, wgt, G_DCT) * st[SS_OF]
     rho = (ydot - c * st[SS_XF] - _interp(sc, row0, row1, wgt, G_CT) * st[SS_TF]
            - _interp(sc, row0, row1, wgt, G_CUU) * st[SS_YF])
     k = dt / EST_TAU_S
     st[SS_YF] += k * (yu - st[SS_YF])
     st[SS_XF] += k * (xa - st[SS_XF])
     st[SS_TF] += k * (dT - st[SS_TF])
-    st[SS_PP] += phi * phi
-    st[SS_PR] += phi * rho
-    st[SS_RR] += rho * rho
-    st[SS_N] += 1.0
+    st[SS_OF] += k * (dom - st[SS_OF])
+    keep = 1.0 - dt / EST_MEMORY_S  # older data fades: the large first transient most
+    st[SS_PP] = keep * st[SS_PP] + phi * phi
+    st[SS_PR] = keep * st[SS_PR] + phi * rho
+    st[SS_RR] = keep * st[SS_RR] + rho * rho
+    st[SS_N] = keep * st[SS_N] + 1.0
     if st[SS_N] < EST_MIN_N or st[SS_PP] <= 0.0:
         return -1e10
     g = st[SS_PR] / st[SS_PP]
@@ -1094,7 +1105,9 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                + _interp(sc, row0, row1, wgt, G_DK + 2) * e1
                + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
     dT = fsum / mg - _interp(sc, row0, row1, wgt, G_T0)  # the collective's deviation [m g]
-    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, first, dt)
+    dom = net_rotor_speed(vp, rotor[0], rotor[1], rotor[2], rotor[3]) - _interp(
+        sc, row0, row1, wgt, G_OM0)
+    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt)
     if g_hat > -1e9 and sc[row0 + G_BAND] > 0.5 and sc[row1 + G_BAND] > 0.5:
         # In the band the design of the estimated hypothesis flies (`hypotheses`).
         G = sc[S_INERTIA_ERR]
