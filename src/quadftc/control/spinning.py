@@ -962,15 +962,26 @@ def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt):
     st[SS_XF] += k * (xa - st[SS_XF])
     st[SS_TF] += k * (dT - st[SS_TF])
     st[SS_OF] += k * (dom - st[SS_OF])
+    if z0 * z0 + z1 * z1 > y[E_R] * y[E_R]:  # the frozen spin's linear model needs |z| < |r|
+        return -1e10 if st[SS_N] < EST_MIN_N else _g_of(st, G)
     keep = 1.0 - dt / EST_MEMORY_S  # older data fades: the large first transient most
     st[SS_PP] = keep * st[SS_PP] + phi * phi
     st[SS_PR] = keep * st[SS_PR] + phi * rho
     st[SS_RR] = keep * st[SS_RR] + rho * rho
     st[SS_N] = keep * st[SS_N] + 1.0
-    if st[SS_N] < EST_MIN_N or st[SS_PP] <= 0.0:
+    if st[SS_N] < EST_MIN_N:
+        return -1e10
+    return _g_of(st, G)
+
+
+@jit_inline
+def _g_of(st, G):
+    """The least-squares g of the sums in st (kept in SS_G, SS_G_SE), clipped to +-G, or
+    -1e10 while its standard error is above EST_SE G."""
+    if st[SS_PP] <= 0.0:
         return -1e10
     g = st[SS_PR] / st[SS_PP]
-    se = np.sqrt(max(st[SS_RR] - g * st[SS_PR], 0.0) / (st[SS_N] - 1.0) / st[SS_PP])
+    se = np.sqrt(max(st[SS_RR] - g * st[SS_PR], 0.0) / max(st[SS_N] - 1.0, 1.0) / st[SS_PP])
     st[SS_G], st[SS_G_SE] = g, se
     if se > EST_SE * G:
         return -1e10
