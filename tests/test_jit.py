@@ -121,5 +121,10 @@ def test_the_cache_stamp_covers_every_module_the_core_is_built_from(tmp_path):
     cli.write_text(cli.read_text() + "\n# a front-end edit\n")
     assert _jit.core_stamp(root) == base
     spin = root / "control" / "spinning.py"
-    spin.write_text(spin.read_text().replace("N_SPIN_STATE = 12", "N_SPIN_STATE = 13"))
+    from quadftc.control.spinning import N_SPIN_STATE
+
+    text = spin.read_text()
+    assert f"N_SPIN_STATE = {N_SPIN_STATE}\n" in text
+    spin.write_text(text.replace(f"N_SPIN_STATE = {N_SPIN_STATE}\n",
+                                 f"N_SPIN_STATE = {N_SPIN_STATE + 1}\n"))
     assert _jit.core_stamp(root) != base

@@ -867,7 +867,7 @@ G_OM0 = G_DCT + 1
 G_BAND = G_OM0 + 1
 G_HK = G_BAND + 1
 N_ROW = G_HK + N_HYP * N_HK
-B_R0, B_STEP, B_BASIS = 0, 1, 2
+B_R0, B_STEP, B_TOP, B_BASIS = 0, 1, 2, 3  # B_TOP: the adaptive band's largest |r| (0: none)
 B_ROWS = B_BASIS + N_ROTORS * N_IN
 N_BLOCK = B_ROWS + N_GRID * N_ROW
 N_SPIN = S_BLOCKS + N_ROTORS * N_BLOCK
@@ -886,6 +886,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
         base = S_BLOCKS + (lost - 1) * N_BLOCK
         out[base + B_R0] = rs[0]
         out[base + B_STEP] = rs[1] - rs[0]
+        out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
         out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
         for i, d in enumerate(points):
             row = base + B_ROWS + i * N_ROW
@@ -1116,9 +1117,11 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                + _interp(sc, row0, row1, wgt, G_DK + 2) * e1
                + _interp(sc, row0, row1, wgt, G_DK + 3) * e2)
     dT = fsum / mg - _interp(sc, row0, row1, wgt, G_T0)  # the collective's deviation [m g]
-    dom = net_rotor_speed(vp, rotor[0], rotor[1], rotor[2], rotor[3]) - _interp(
-        sc, row0, row1, wgt, G_OM0)
-    g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt)
+    g_hat = -1e10
+    if first or abs(y[E_R]) <= sc[base + B_TOP]:  # past the band the estimate is not needed
+        dom = net_rotor_speed(vp, rotor[0], rotor[1], rotor[2], rotor[3]) - _interp(
+            sc, row0, row1, wgt, G_OM0)
+        g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt)
     if g_hat > -1e9 and sc[row0 + G_BAND] > 0.5 and sc[row1 + G_BAND] > 0.5:
         # In the band the design of the estimated hypothesis flies (`hypotheses`).
         G = sc[S_INERTIA_ERR]
