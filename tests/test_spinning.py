@@ -608,9 +608,8 @@ def _estimate_after(v, g, motor, t_after):
 def test_the_spin_up_measures_the_plants_inertia_difference(name, g):
     """From the gyro across the pair's axis during the spin-up, the controller estimates by how
     much the true I_z - (I_x + I_y) / 2 differs from the model's. Measured 1.5 s after the
-    loss (noise 0.002 rad / 0.01 rad/s): physical -0.205 / -0.012 / 0.185, x450 -0.198 /
-    -0.009 / 0.178 for -0.2 / 0 / 0.2. Without the net rotor speed's term the x450's was
-    0.171 / 0.112 / 0.072 (biased and nearly blind)."""
+    loss (noise 0.002 rad / 0.01 rad/s): physical -0.205 / -0.013 / 0.183, x450 -0.198 /
+    -0.009 / 0.178 for -0.2 / 0 / 0.2 (docs/spinning-flight.md, section 2)."""
     assert _estimate_after(preset(name), g, 1, 1.5) == pytest.approx(g, abs=0.05)
 
 
@@ -619,7 +618,7 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
     hypotheses, as `uncontrollable_spin` finds it on their vehicles (an independent path
     through the rate Jacobian and the two-rotor equilibrium); the model's own hypothesis is
     the model's gain table, so a flight whose estimate is 0 flies the table. The band ends
-    where the two-rotor spins end."""
+    where the two-rotor spins end; it holds rows of the spin's own direction only."""
     from quadftc.control.spinning import (
         N_HK,
         N_HYP,
@@ -630,20 +629,30 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
         uncontrollable_spin,
     )
 
+    from pathlib import Path
+
+    from quadftc.plant.vehicle import load_vehicle
+
     cfg = SpinConfig()
-    for v in (PHYSICAL, preset("x450")):
+    # small X: r* 0.27 of its steady spin, so the band's |r| reaches the grid's other direction
+    small = load_vehicle(str(Path(__file__).parent / "data" / "small_x_low_r_star.toml"))
+    for v in (PHYSICAL, preset("x450"), LOW_TW, small):
         rs, points, K, _ = _gain_tables(v, 1, cfg)
         hy = hypotheses(v, 1, cfg, rs, points, K)
+        assert (rs[hy.band] * np.sign(rs[-1]) > 0).all()  # only the spin's own direction
+        if v is LOW_TW:  # its hypotheses' r* fall between two grid points: no band
+            assert not hy.band.any()
+            continue
         band = np.abs(rs[hy.band])
         two = np.abs(rs[[d.m == 1 for d in points]])
         for g in (-cfg.inertia_error, cfg.inertia_error):
             r_star = abs(uncontrollable_spin(hypothesis_vehicle(v, g), 1))
             # On the x450 the opposite rotor comes in at 1.3 r* (22.6 rad/s): a hypothesis's r*
             # beyond the two-rotor spins (24.9 rad/s for g = -0.3) is left to the three.
-            assert band.min() <= r_star <= band.max() or r_star > two.max()
+            step = abs(rs[1] - rs[0])  # to the grid's resolution
+            assert band.min() - step <= r_star <= band.max() + step or r_star > two.max()
         assert np.array_equal(hy.K[hy.band, N_HYP // 2], K[hy.band, 0, :N_HK])
         assert not hy.K[~hy.band].any()
-        assert (rs[hy.band] * np.sign(rs[-1]) > 0).all()  # only the spin's own direction
 
 
 @pytest.mark.parametrize("flight", [179, 173])
@@ -664,3 +673,41 @@ def test_an_x450_campaign_flight_lost_to_its_inertia_error_survives_with_the_ban
     off = simulate(scn.with_(spin=replace(scn.spin, inertia_error=0.0))).metrics
     on = simulate(scn).metrics
     assert off["crashed"] and not on["crashed"]
+
+
+@pytest.mark.parametrize("g", [-0.2, 0.0, 0.2])
+def test_the_x450_estimate_is_ready_before_it_reaches_the_band(g):
+    """The x450 crosses its band (12.4-21.7 rad/s) about 0.5-1 s after the loss; 0.3 s after
+    it the estimate is already -0.189 / -0.004 / 0.185 (measured). Without the coupling's
+    dependence on the net rotor speed (Eq. 9) it was 0.026 / 0.203 / 0.384 there."""
+    assert _estimate_after(preset("x450"), g, 1, 0.3) == pytest.approx(g, abs=0.05)
+
+
+def test_the_estimate_takes_no_data_outside_the_frozen_spins_linear_range():
+    """Ticks whose rate deviation |z| exceeds the spin |r| leave the sums untouched (a 117 g X
+    frame crossed its band with a wrong estimate from such data: section 2); the same data
+    at a faster spin is taken and gives the g it was made with."""
+    from quadftc.control import spinning as S
+    from quadftc.plant.model import E_R
+
+    sc = S.pack_spin(PHYSICAL, SpinConfig())
+    base = S.S_BLOCKS
+    j = int(np.flatnonzero([sc[base + S.B_ROWS + i * S.N_ROW + S.G_BAND] > 0.5
+                            for i in range(S.N_GRID)])[3])
+    row0 = base + S.B_ROWS + j * S.N_ROW
+    u, a = sc[row0 + S.G_U:row0 + S.G_U + 2], sc[row0 + S.G_A:row0 + S.G_A + 2]
+    c = sc[row0 + S.G_C0] + 0.2 * sc[row0 + S.G_DC]
+    for spin, taken in ((0.5, False), (50.0, True)):
+        st = np.zeros(S.N_SPIN_STATE)
+        y = np.zeros(12)
+        y[E_R] = spin
+        yu = 0.0
+        for n in range(1500):
+            xa = 3.0 + np.sin(7e-3 * n) + 0.5 * np.cos(23e-3 * n)  # |z| >= 1.5
+            yu += 1e-3 * c * xa
+            z = yu * u + xa * a
+            S._estimate_g(y, sc, st, row0, row0 + S.N_ROW, 0.0, z[0], z[1], 0.0, 0.0,
+                          n == 0, 1e-3)
+        assert bool(st[S.SS_PP] > 0.0) == taken
+        if taken:
+            assert st[S.SS_G] == pytest.approx(0.2, abs=0.01)
