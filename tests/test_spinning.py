@@ -619,6 +619,8 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
     through the rate Jacobian and the two-rotor equilibrium); the model's own hypothesis is
     the model's gain table, so a flight whose estimate is 0 flies the table. The band ends
     where the two-rotor spins end; it holds rows of the spin's own direction only."""
+    from pathlib import Path
+
     from quadftc.control.spinning import (
         N_HK,
         N_HYP,
@@ -628,9 +630,6 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
         hypothesis_vehicle,
         uncontrollable_spin,
     )
-
-    from pathlib import Path
-
     from quadftc.plant.vehicle import load_vehicle
 
     cfg = SpinConfig()

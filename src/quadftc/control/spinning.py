@@ -807,11 +807,11 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
                           and abs(k[:2] @ _unactuated(dh)[0]) <= ku_cap)
     for h in range(N_HYP):
         ok = np.flatnonzero(good[:, h])
-        for i in np.flatnonzero(band & ~good[:, h]):
+        for j in np.flatnonzero(band & ~good[:, h]):
             if ok.size == 0:
-                band[i] = False
+                band[j] = False
             else:
-                K[i, h] = K[ok[np.argmin(np.abs(ok - i))], h]
+                K[j, h] = K[ok[np.argmin(np.abs(ok - j))], h]
     # The model's own hypothesis (g = 0) flies the model's table.
     K[band, N_HYP // 2] = K_model[band, 0, :N_HK]
     K[~band] = 0.0
