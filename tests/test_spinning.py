@@ -625,7 +625,7 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
         N_HK,
         N_HYP,
         SpinConfig,
-        _gain_tables,
+        _tables,
         hypotheses,
         hypothesis_vehicle,
         uncontrollable_spin,
@@ -636,8 +636,8 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
     # small X: r* 0.27 of its steady spin, so the band's |r| reaches the grid's other direction
     small = load_vehicle(str(Path(__file__).parent / "data" / "small_x_low_r_star.toml"))
     for v in (PHYSICAL, preset("x450"), LOW_TW, small):
-        rs, points, K, _ = _gain_tables(v, 1, cfg)
-        hy = hypotheses(v, 1, cfg, rs, points, K)
+        rs, points, K, _, own = _tables(v, 1, cfg)
+        hy = hypotheses(v, 1, cfg, rs, points, K, own)
         assert (rs[hy.band] * np.sign(rs[-1]) > 0).all()  # only the spin's own direction
         if v is LOW_TW:  # its hypotheses' r* fall between two grid points: no band
             assert not hy.band.any()

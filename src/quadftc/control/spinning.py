@@ -566,9 +566,17 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
 def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         np.ndarray, list[DesignPoint], np.ndarray, np.ndarray]:
     """gain_table's (rs, points, K) and what the cap removed, K_lqr - K (same shape)."""
+    return _tables(v, lost, cfg)[:4]
+
+
+def _tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
+        np.ndarray, list[DesignPoint], np.ndarray, np.ndarray, list[DesignPoint | None]]:
+    """_gain_tables' four and each grid spin's own design (None where its quasi-equilibrium
+    has no solution), for `hypotheses`."""
     plan = recovery_plan(v, lost, cfg)
     rs = spin_grid(plan)
     points: list[DesignPoint | None] = []
+    own: list[DesignPoint | None] = [None] * N_GRID
     K = np.full((N_GRID, N_IN, N_Z), np.nan)
     guess = None
     order = np.argsort(np.abs(rs))  # continuation outwards from r = 0
@@ -578,6 +586,7 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         if d.hover.residual > 1e-6:
             continue
         guess = d.hover
+        own[int(i)] = d
         try:
             k = _lqr(d, cfg)
         except (np.linalg.LinAlgError, ValueError):
@@ -611,7 +620,7 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         points.append(chosen[j])
     lqr = K.copy()
     _cap_unactuated(v, lost, plan, rs, points, K)
-    return rs, points, K, lqr - K  # type: ignore[return-value]
+    return rs, points, K, lqr - K, own  # type: ignore[return-value]
 
 
 def differential_authority(v: Vehicle, lost: int, d: DesignPoint) -> float:
@@ -703,9 +712,9 @@ class Hypotheses:
     it) and u (across it) in the (p, q) plane, the unactuated coupling c = u . J_w a [1/s] of
     the model and its slope dc/dg in the hypothesis g, the collective's effect on (u . w)'
     [rad/s^2 per m g], the coupling of (u . w)' to u . w itself [1/s], the slope of c in the
-    net rotor speed (Eq. 9: the rotors' momentum) [1/s per rad/s] and that speed at the
-    design [rad/s], whether the point is in the band, and the LQR gains (N_HYP, N_HK)
-    designed for each hypothesis."""
+    net rotor speed (Eq. 9: the rotors' momentum) [1/s per rad/s], that speed [rad/s] and
+    the collective [m g] at the design, whether the point is in the band, and the LQR gains
+    (N_HYP, N_HK) designed for each hypothesis."""
 
     u: np.ndarray
     a: np.ndarray
@@ -715,53 +724,53 @@ class Hypotheses:
     cuu: np.ndarray
     dct: np.ndarray
     om0: np.ndarray
+    t0: np.ndarray
     band: np.ndarray
     K: np.ndarray
 
 
+OM_STEP = 0.05  # relative change of the design's thrusts for c's slope in the rotor speed
+
+
 def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
-               points: list[DesignPoint], K_model: np.ndarray) -> Hypotheses:
+               points: list[DesignPoint], K_model: np.ndarray,
+               own: list[DesignPoint | None]) -> Hypotheses:
     """The adaptive band's tables (see SpinConfig.inertia_error): at each two-rotor point of
-    the grid, the design at its own spin for each of N_HYP inertia hypotheses, linearised at
+    the grid, its own design (`_tables`) for each of N_HYP inertia hypotheses, linearised at
     the model's quasi-equilibrium (the hypothesis changes the rate rows of Eq. 8 only). The
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
-    c0, dc, ct, cuu, dct, om0 = (np.zeros(N_GRID) for _ in range(6))
+    c0, dc, ct, cuu, dct, om0, t0 = (np.zeros(N_GRID) for _ in range(7))
     band = np.zeros(N_GRID, dtype=bool)
     K = np.zeros((N_GRID, N_HYP, N_HK))
     G = cfg.inertia_error
     if G <= 0.0:
-        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, t0, band, K)
     gs = np.linspace(-G, G, N_HYP)
     vhs = [hypothesis_vehicle(v, float(g)) for g in gs]
     plan = recovery_plan(v, lost, cfg)
     N = input_basis(v, lost)[:, :1]
+    mg = v.mass_kg * v.gravity_m_s2
     cs = np.full((N_GRID, N_HYP), np.nan)
-    designs: list[DesignPoint | None] = []
-    for i in range(N_GRID):
-        d = None
-        if points[i].m == 1:
-            d = design_point(v, lost, float(rs[i]), plan, points[i].hover)
-            if d.hover.residual > 1e-6 or d.m != 1:
-                d = None
-        designs.append(d)
+    designs = [d if d is not None and d.m == 1 and p.m == 1 else None
+               for d, p in zip(own, points, strict=True)]
+    for i, d in enumerate(designs):
         if d is None:
             continue
         w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
-        _, ju = _rate_rows(v, w0, f0, N)
+        jw, ju = _rate_rows(v, w0, f0, N)
         a[i] = ju[:, 0] / np.linalg.norm(ju[:, 0])
         u[i] = (-a[i, 1], a[i, 0])
         for h, vh in enumerate(vhs):
-            jw, _ = _rate_rows(vh, w0, f0, N)
-            cs[i, h] = u[i] @ jw @ a[i]
-        c0[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ a[i]
+            cs[i, h] = u[i] @ _rate_rows(vh, w0, f0, N)[0] @ a[i]
+        c0[i], cuu[i] = u[i] @ jw @ a[i], u[i] @ jw @ u[i]
         dc[i] = (cs[i, -1] - cs[i, 0]) / (2.0 * G)
         ct[i] = u[i] @ _rate_rows(v, w0, f0, (f0 / f0.sum())[:, None])[1][:, 0]
-        cuu[i] = u[i] @ _rate_rows(v, w0, f0, N)[0] @ u[i]
-        up, dn = (u[i] @ _rate_rows(v, w0, f0 * (1.0 + s), N)[0] @ a[i] for s in (0.05, -0.05))
-        dct[i] = (up - dn) / (_net(v, f0 * 1.05) - _net(v, f0 * 0.95))
-        om0[i] = _net(v, f0)
+        up, dn = (u[i] @ _rate_rows(v, w0, f0 * (1.0 + s), N)[0] @ a[i]
+                  for s in (OM_STEP, -OM_STEP))
+        dct[i] = (up - dn) / (_net(v, f0 * (1.0 + OM_STEP)) - _net(v, f0 * (1.0 - OM_STEP)))
+        om0[i], t0[i] = _net(v, f0), f0.sum() / mg
     # r* of each hypothesis: where its coupling changes sign along the grid; below it the
     # coupling has the sign it has at r = 0.
     ok = np.isfinite(cs[:, 0])
@@ -774,7 +783,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             if ok[i] and ok[i + 1] and c[i] * c[i + 1] <= 0.0 and c[i] != c[i + 1]:
                 stars.append(abs(rs[i] + (rs[i + 1] - rs[i]) * c[i] / (c[i] - c[i + 1])))
     if not stars:
-        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
+        return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, t0, band, K)
     lo, hi = min(stars) / BAND_WIDEN, max(stars) * BAND_WIDEN
     # Below its own r* a hypothesis's gains are capped as the model's are (_cap_unactuated).
     levels = _cap_levels(rs, points, K_model, plan)
@@ -815,7 +824,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     # The model's own hypothesis (g = 0) flies the model's table.
     K[band, N_HYP // 2] = K_model[band, 0, :N_HK]
     K[~band] = 0.0
-    return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, band, K)
+    return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, t0, band, K)
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -881,8 +890,8 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
     for lost in range(1, N_ROTORS + 1):
-        rs, points, K, dK = _gain_tables(model, lost, cfg)
-        hy = hypotheses(model, lost, cfg, rs, points, K)
+        rs, points, K, dK, own = _tables(model, lost, cfg)
+        hy = hypotheses(model, lost, cfg, rs, points, K, own)
         base = S_BLOCKS + (lost - 1) * N_BLOCK
         out[base + B_R0] = rs[0]
         out[base + B_STEP] = rs[1] - rs[0]
@@ -900,8 +909,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
             out[row + G_DU_LIM] = differential_authority(model, lost, d)
             out[row + G_U:row + G_U + 2], out[row + G_A:row + G_A + 2] = hy.u[i], hy.a[i]
             out[row + G_C0], out[row + G_DC], out[row + G_CT] = hy.c0[i], hy.dc[i], hy.ct[i]
-            out[row + G_T0] = float(np.sum(d.hover.thrusts)) / (model.mass_kg
-                                                                 * model.gravity_m_s2)
+            out[row + G_T0] = hy.t0[i]
             out[row + G_CUU], out[row + G_DCT], out[row + G_OM0] = hy.cuu[i], hy.dct[i], hy.om0[i]
             out[row + G_BAND] = float(hy.band[i])
             out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
@@ -923,7 +931,7 @@ SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error
 SS_OF = 21  # low-passed net rotor speed deviation [rad/s]
 N_SPIN_STATE = 22
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
-EST_MIN_N = 50  # ticks of data before the estimate is used
+EST_MIN_S = 0.05  # [s] of data before the estimate is used
 EST_MEMORY_S = 0.5  # [s] time constant of the estimate's forgetting
 EST_SE = 0.25  # used once its standard error is below this fraction of inertia_error
 
@@ -964,13 +972,13 @@ def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt):
     st[SS_TF] += k * (dT - st[SS_TF])
     st[SS_OF] += k * (dom - st[SS_OF])
     if z0 * z0 + z1 * z1 > y[E_R] * y[E_R]:  # the frozen spin's linear model needs |z| < |r|
-        return -1e10 if st[SS_N] < EST_MIN_N else _g_of(st, G)
+        return -1e10 if st[SS_N] * dt < EST_MIN_S else _g_of(st, G)
     keep = 1.0 - dt / EST_MEMORY_S  # older data fades: the large first transient most
     st[SS_PP] = keep * st[SS_PP] + phi * phi
     st[SS_PR] = keep * st[SS_PR] + phi * rho
     st[SS_RR] = keep * st[SS_RR] + rho * rho
     st[SS_N] = keep * st[SS_N] + 1.0
-    if st[SS_N] < EST_MIN_N:
+    if st[SS_N] * dt < EST_MIN_S:
         return -1e10
     return _g_of(st, G)
 

@@ -69,6 +69,14 @@ def sources(spec: Spec) -> dict[str, Callable[[Spec], Spec]]:
     return out
 
 
+def lost_flights(table: Any) -> Any:
+    """The rows of a flights table that are faulty flights lost (ground, divergence, NaN)."""
+    missing = {"group", "flight", "healthy", "crashed"} - set(table.columns)
+    if missing:
+        raise SpecError(f"the flights table lacks the columns {sorted(missing)}")
+    return table[(~table["healthy"].astype(bool)) & table["crashed"].astype(bool)]
+
+
 def attribute(spec: Spec, table: Any, max_lost: int = MAX_LOST,
               progress: Callable[[int], Any] | None = None) -> Any:
     """One row per lost faulty flight of `table` (a campaign's flights table; the first
@@ -78,12 +86,8 @@ def attribute(spec: Spec, table: Any, max_lost: int = MAX_LOST,
 
     if not 1 <= max_lost <= MAX_LOST:
         raise SpecError(f"max_lost must be 1 to {MAX_LOST}, got {max_lost}")
-    missing = {"group", "flight", "healthy", "crashed"} - set(table.columns)
-    if missing:
-        raise SpecError(f"the flights table lacks the columns {sorted(missing)}")
     groups = {g.index: g for g in spec.groups}
-    lost = table[(~table["healthy"].astype(bool)) & table["crashed"].astype(bool)]
-    lost = lost.sort_values(["group", "flight"]).head(max_lost)
+    lost = lost_flights(table).sort_values(["group", "flight"]).head(max_lost)
     bad = sorted(set(int(g) for g in lost["group"]) - set(groups))
     if bad or (lost["flight"] >= lost["group"].map(lambda g: groups[int(g)].n)).any():
         raise SpecError("the flights table does not belong to this spec (group or flight "
@@ -146,8 +150,7 @@ def run_attribution_cli(folder: Path, max_lost: int, write_staged, say, bar) -> 
     except (OSError, ValueError) as e:
         raise SpecError(f"{str(table_file)!r} is not a flights table: "
                         f"{str(e).splitlines()[0]}") from None
-    n_lost = int(((~table["healthy"].astype(bool)) & table["crashed"].astype(bool)).sum()) \
-        if {"healthy", "crashed"} <= set(table.columns) else 0
+    n_lost = len(lost_flights(table))
     todo = min(n_lost, max_lost)
     srcs = list(sources(spec))
     say(f"quadftc attribute: {todo} lost flights x {len(srcs)} sources "
@@ -167,4 +170,4 @@ def run_attribution_cli(folder: Path, max_lost: int, write_staged, say, bar) -> 
     return 0
 
 
-__all__ = ["PARAMETERS", "attribute", "markdown", "sources"]
+__all__ = ["PARAMETERS", "attribute", "lost_flights", "markdown", "sources"]
