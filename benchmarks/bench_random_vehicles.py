@@ -6,9 +6,11 @@ the loss <= 0.1 m?), by thrust-to-weight ratio.
 Vehicles: mass log-uniform 30 g - 5 kg, arm ~ mass^(1/3), X, '+' and stretched frames,
 thrust-to-weight 1.8-5.5, motor time constants 10-80 ms, yaw drag and rotor inertia scaled
 with size; a draw the vehicle checks refuse (inertia) is skipped. Noise 0.002 rad / 0.01
-rad/s, gyro clipping, Luenberger observer, rate detector, instant switch.
+rad/s, gyro clipping, Luenberger observer, rate detector, instant switch (or DELAY_MS from
+the isolation to the switch).
 
-Run: python benchmarks/bench_random_vehicles.py [SEED] [N]. Prints its figures; not a test.
+Run: python benchmarks/bench_random_vehicles.py [SEED] [N] [DELAY_MS]. Prints its figures;
+not a test.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ def setting(v: Vehicle, path: str) -> Scenario:
     return envelope_setting(v, load_path(path))
 
 
-def main(seed: int, n: int) -> None:
+def main(seed: int, n: int, delay_ms: int = 0) -> None:
     rng = np.random.default_rng(seed)
     vehicles = []
     with warnings.catch_warnings():
@@ -87,7 +89,7 @@ def main(seed: int, n: int) -> None:
           bad)
     for where, path in (("paper's path, 1 m", None), ("hover 10 m up", HoverPath(height_m=10.0))):
         faulty = [(setting(v, "paper") if path is None else setting(v, "paper").with_(path=path))
-                  .with_(faults=(Fault(k, 22.0),), duration=32.0)
+                  .with_(faults=(Fault(k, 22.0),), duration=32.0, switch_delay=delay_ms / 1e3)
                   for v in vehicles for k in (1, 2, 3, 4)]
         lost = met = 0
         per: dict[str, list[int]] = {}
@@ -100,7 +102,8 @@ def main(seed: int, n: int) -> None:
             elif m["rmse_post_fault_m"] <= 0.1:
                 met += 1
                 row[1] += 1
-        print(f"every motor lost at 22 s, {where}: {lost} of {len(faulty)} lost, "
+        print(f"every motor lost at 22 s, switch {delay_ms} ms later, {where}: {lost} of "
+              f"{len(faulty)} lost, "
               f"{len(faulty) - lost - met} survive with RMSE after > 0.1 m, {met} meet 0.1 m; "
               f"vehicles meeting it on all four motors {sum(r[1] == 4 for r in per.values())}, "
               f"losing all four {sum(r[0] == 4 for r in per.values())}")
@@ -116,5 +119,6 @@ def thrust_to_weight(v: Vehicle) -> float:
 
 
 if __name__ == "__main__":
-    args = [int(a) for a in sys.argv[1:3]]
-    main(args[0] if args else 1, args[1] if len(args) > 1 else 30)
+    args = [int(a) for a in sys.argv[1:4]]
+    main(args[0] if args else 1, args[1] if len(args) > 1 else 30,
+         args[2] if len(args) > 2 else 0)

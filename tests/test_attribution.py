@@ -97,9 +97,10 @@ def test_flights_lost_to_the_latency_survive_an_instant_switch(campaign):
     s, table, _ = campaign
     lost = table[~table.healthy & table.crashed]
     att = attribute(s, table)
-    # Measured: 8 of the 12 faulty flights lost at 61-91 ms on the 1 m path, every one
-    # surviving the switch at the isolation (physical survives every motor at 0 ms).
-    assert len(att) == len(lost) >= 6
+    # Measured: 5 of the 12 faulty flights lost at 69-91 ms on the 1 m path (8 at 61-91 ms
+    # before the MSSC's incremental form), every one surviving the switch at the isolation
+    # (physical survives every motor at 0 ms).
+    assert len(att) == len(lost) >= 4
     assert list(att.flight) == sorted(lost.flight)
     assert att["without switch delay"].all()
     assert not att["without wind"].all()

@@ -90,6 +90,7 @@ def test_valid_spec_groups_and_chunks():
     (("chunk_size = 3", "chunk_size = 0"), "chunk_size"),
     (("angle_noise_rad = 0.002", "angle_noise_rad = 5.0"), "angle_noise_rad"),
     (('name = "spin"', 'name = ""'), "name"),
+    (("robust_mssc = true", "robust_mssc = true\nincremental_tau_s = 5.0"), "incremental_tau_s"),
 ])
 def test_spec_errors_name_key_and_value(change, needle):
     with pytest.raises(SpecError) as e:
@@ -298,7 +299,8 @@ def test_pair_detector_and_gains_reach_the_scenario():
             + '\n[[pairs]]\nname = "rate"\ncontroller = "spin"\nobserver = "luenberger"\n'
               'detector = "rate"\n'
             + '\n[[pairs]]\nname = "rate2"\ncontroller = "spin"\nobserver = "luenberger"\n'
-              'detector = "rate"\nloss_threshold = 0.4\n')
+              'detector = "rate"\nloss_threshold = 0.4\nrobust_mssc = true\n'
+              'incremental_tau_s = 0.0\n')
     spec = parse_spec(text)
     by = {(g.pair.name, g.vehicle): g for g in spec.groups}
     scn, row = flight(spec, by[("rate", "x450")], 0)
@@ -309,6 +311,8 @@ def test_pair_detector_and_gains_reach_the_scenario():
     assert scn.observer.gain == observer_gains(x450).gain != 10.0
     scn, _ = flight(spec, by[("rate2", "x450")], 0)
     assert scn.detector.loss_threshold == 0.4
+    assert scn.mssc == mssc_gains(x450)  # robust, its incremental form turned off
     scn, row = flight(spec, by[("spin", "physical")], 0)
     assert scn.detector.kind == "paper" and row["detector"] == "paper"
     assert scn.mssc.k2 == 20.0 and scn.observer.gain == 10.0  # the report's setting
+    assert scn.mssc.incremental_tau == pytest.approx(0.01)  # robust_mssc: the rule, 1 / (5 K_m)

@@ -145,6 +145,21 @@ def test_persistence_flag_delays_detection_by_its_samples(tmp_path):
     assert m5["detection_delay_s"] - m1["detection_delay_s"] == pytest.approx(0.004, abs=1e-9)
 
 
+def test_incremental_tau_flag_reaches_the_mssc(tmp_path):
+    """With --controller spin the nominal MSSC is incremental by the rule (1 / (5 K_m): 0.01 s
+    on `physical`); --incremental-tau 0 turns it off, and a late switch then finds the
+    vehicle tipped further (docs/spinning-flight.md, section 3)."""
+    args = ("--vehicle", "physical", "--controller", "spin", "--fault-motor", "1",
+            "--fault-time", "10", "--switch-delay", "0.1", "--duration", "11")
+    m_on, scn_on, _ = run(tmp_path, *args, name="on")
+    m_off, scn_off, _ = run(tmp_path, *args, "--incremental-tau", "0", name="off")
+    assert scn_on["mssc"]["incremental_tau"] == pytest.approx(0.01)
+    assert scn_off["mssc"]["incremental_tau"] == 0.0
+    assert m_off["max_tilt_deg"] > m_on["max_tilt_deg"] + 10.0
+    _, scn_aftc, _ = run(tmp_path, "--fault-motor", "none", "--duration", "2", name="a")
+    assert scn_aftc["mssc"]["incremental_tau"] == 0.0
+
+
 def test_switch_delay_flag_delays_the_switch(tmp_path):
     m0, _, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--duration", "25")
     m, scn, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--switch-delay",
@@ -224,6 +239,8 @@ BAD = [
     (["run", "--fault-severity", "-0.1"], "'-0.1'"),
     (["run", "--noise", "-1"], "'-1'"),
     (["run", "--noise", "nan"], "'nan'"),
+    (["run", "--incremental-tau", "2"], "'2'"),
+    (["run", "--incremental-tau", "-0.01"], "'-0.01'"),
     (["run", "--vehicle", "heavy"], "'heavy'"),
     (["run", "--controller", "lqr"], "'lqr'"),
     (["run", "--seed", "-4"], "'-4'"),

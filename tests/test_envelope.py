@@ -1,6 +1,7 @@
 """The survival envelope: its flights, its summary, its CLI."""
 
 import csv
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -35,7 +36,8 @@ def test_largest_survived_is_the_last_delay_survived_at_every_fault_time():
 
 def test_a_longer_latency_does_not_help_and_zero_latency_survives():
     """physical on the paper's path (1 m up): every motor survives an instant switch; at
-    300 ms none does (measured: all up to 25 ms, none from 75 ms)."""
+    300 ms none does (measured: every motor up to 155 ms at the envelope's fault times, none
+    from 165 ms; docs/spinning-flight.md, section 3)."""
     env = run_envelope(PHYSICAL, PATH_NAMES["paper"], [0.0, 0.3], [22.0])
     by = {(r["motor"], r["switch_delay_s"]): r for r in env.rows}
     for k in (1, 2, 3, 4):
@@ -160,7 +162,8 @@ def test_envelope_flights_carry_the_studys_settings_and_refuse_bad_grids(monkeyp
     (s,) = scns
     assert s.sensors == E.SENSORS and s.path == path and s.log_every == 0 and s.seed == 7
     assert s.observer.kind == "luenberger" and s.observer.limits is False
-    assert s.mssc == physical_robust_mssc() and s.plant == PHYSICAL
+    assert s.mssc == replace(physical_robust_mssc(), incremental_tau=0.01)
+    assert s.plant == PHYSICAL
     assert s.faults[0].motor == 2 and s.faults[0].at == 12.0 and s.switch_delay == 0.05
     assert envelope_scenarios(PHYSICAL, path, [0.0], [12.0], (1,))[0].seed == 1
     monkeypatch.setattr(E, "MAX_FLIGHTS", 4)

@@ -36,11 +36,17 @@ def test_paper_vehicles_keep_the_reports_settings_and_others_take_the_rules():
     for name in ("paper", "physical"):
         v = preset(name)
         assert G.mssc_for(v, robust=False) == MSSCConfig()
-        assert G.mssc_for(v, robust=True) == G.physical_robust_mssc()
+        # The fault-tolerance study's nominal loop: the report's robust MSSC, incremental
+        # at a fifth of the 50 ms motor time constant.
+        assert G.mssc_for(v, robust=True) == dataclasses.replace(G.physical_robust_mssc(),
+                                                                 incremental_tau=0.01)
         base = ObserverConfig(kind="luenberger", gain=7.0)
         assert G.observer_for(v, base) is base
     km = min(X450.km_up, X450.km_down)
-    assert G.mssc_for(X450, robust=False) == G.mssc_for(X450, robust=True) == G.mssc_gains(X450)
+    assert G.mssc_for(X450, robust=False) == G.mssc_gains(X450)
+    assert G.mssc_for(X450, robust=True) == dataclasses.replace(G.mssc_gains(X450),
+                                                                incremental_tau=1.0 / (5 * km))
+    assert G.mssc_gains(X450).incremental_tau == 0.0
     o = G.observer_for(X450, ObserverConfig(kind="luenberger", limits=False))
     assert o.gain == pytest.approx(km / 2) and o.eta == pytest.approx(km / 2)
     assert o.kind == "luenberger" and o.limits is False

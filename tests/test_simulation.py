@@ -330,7 +330,7 @@ def test_builtin_policy_in_a_partial_mode_gives_the_derated_rotor_its_nominal_th
 
     def command(mode, s):
         out = np.zeros(4)
-        policy_control(y, ref, mode, rotor, s, pk.model, pk.mssc, pk.pid, pk.spin, 0,
+        policy_control(y, ref, mode, rotor, np.zeros(3), s, pk.model, pk.mssc, pk.pid, pk.spin, 0,
                        np.zeros(N_MSSC_STATE), np.zeros(N_PID_STATE), np.zeros(N_SPIN_STATE),
                        scn.dt, out)
         return out

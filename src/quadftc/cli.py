@@ -136,6 +136,11 @@ def _parser() -> _Parser:
                    help="MSSC: 0 = the paper's raw backward differences, >0 = filtered "
                         f"(default on paper/physical: 0, {ROBUST_MSSC.deriv_tau:g} with "
                         "--controller spin; other vehicles: 1/K_m, docs/gains.md)")
+    r.add_argument("--incremental-tau", type=_number("incremental form tau [s]", 0.0, hi=1.0),
+                   default=None,
+                   help="MSSC's incremental form (INDI) before the switch, its low-pass [s]: "
+                        "0 = off (default: 1/(5 K_m) with --controller spin, else 0; "
+                        "docs/spinning-flight.md, section 3)")
     r.add_argument("--boundary", type=_number("boundary layer", 0.0, hi=100.0), default=None,
                    help="MSSC: 0 = the paper's sgn(s), >0 = sat(s/boundary) "
                         f"(default on paper/physical: 0, {ROBUST_MSSC.boundary:g} with "
@@ -329,6 +334,8 @@ def _scenario_from_args(a: argparse.Namespace):
             mssc = replace(mssc, deriv_tau=a.deriv_tau)
         if a.boundary is not None:
             mssc = replace(mssc, boundary=a.boundary)
+        if a.incremental_tau is not None:
+            mssc = replace(mssc, incremental_tau=a.incremental_tau)
         return Scenario(
             plant=vehicle,
             faults=faults,

@@ -23,10 +23,11 @@ from .control.allocation import (
     TABLE_NOMINAL,
     TABLE_REWEIGHTED,
     allocate,
+    allocate_yaw_last,
     allocation_tables,
     reweight,
 )
-from .control.mssc import C_K2, N_MSSC_STATE, N_WORK, MSSCConfig, mssc_control
+from .control.mssc import C_INC_TAU, C_K2, N_MSSC_STATE, N_WORK, MSSCConfig, mssc_control
 from .control.pid import N_PID_STATE, PIDConfig, pid_control
 from .control.spinning import N_SPIN, N_SPIN_STATE, SpinConfig, pack_spin, spin_control
 from .control.supervision import (
@@ -417,8 +418,8 @@ def rate_loop(y, action, model, gain, A, mode, u, out):
 
 
 @jit_inline
-def control_tick(source, action, y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c, scheme,
-                 cs, ps, sst, A, dt, R, W, wk, u, omega_raw):
+def control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, pid_c, spin_c,
+                 scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw):
     """The rotor speed commands omega_raw [rad/s] and inputs u of one tick: from the action
     (source SOURCE_ROTORS, SOURCE_RATES) or the scenario's controller for the mode."""
     if source == SOURCE_ROTORS:
@@ -440,23 +441,29 @@ def control_tick(source, action, y, ref, mode, rotor_est, model, mssc_c, pid_c, 
             u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1],
                                                   omega_raw[2], omega_raw[3], model)
     else:
-        mssc_control(y, ref, rotor_est, model, mssc_c, cs, dt, R, W, wk, u)
-        allocate(A, TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode, u, model, omega_raw)
+        nominal = mode == MODE_NOMINAL
+        mssc_control(y, ref, rotor_est, innov, nominal, model, mssc_c, cs, dt, R, W, wk, u)
+        table = TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode
+        if mssc_c[C_INC_TAU] > 0.0 and nominal:
+            allocate_yaw_last(A, table, u, model, omega_raw)
+        else:
+            allocate(A, table, u, model, omega_raw)
 
 
 @jit
-def policy_control(y, ref, mode, rotor_est, loss_avg, model, mssc_c, pid_c, spin_c, scheme, cs,
-                   ps, sst, dt, omega_raw):
+def policy_control(y, ref, mode, rotor_est, innov, loss_avg, model, mssc_c, pid_c, spin_c, scheme,
+                   cs, ps, sst, dt, omega_raw):
     """The built-in controllers as a policy (quadftc.envs.policies): control_tick with the
-    loop's allocation for the mode (re-weighted by loss_avg in a partial mode)."""
+    loop's allocation for the mode (re-weighted by loss_avg in a partial mode); innov: the
+    observer's last rate-row innovation [rad/s^2]."""
     A = allocation_tables(model)
     if mode > MODE_PARTIAL:
         reweight(A, mode - MODE_PARTIAL, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
     u = np.zeros(4)
-    control_tick(SOURCE_BUILTIN, np.zeros(4), y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c,
-                 scheme, cs, ps, sst, A, dt, R, W, np.zeros(N_WORK), u, omega_raw)
+    control_tick(SOURCE_BUILTIN, np.zeros(4), y, ref, mode, rotor_est, innov, model, mssc_c, pid_c,
+                 spin_c, scheme, cs, ps, sst, A, dt, R, W, np.zeros(N_WORK), u, omega_raw)
 
 
 @jit
@@ -529,7 +536,9 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         # Controller for this tick, allocator, motors' range clip.
         for i in range(N_ROTORS):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        control_tick(source, action, y, ref, mode, rotor_est, model, mssc_c, pid_c, spin_c,
+        for i in range(3):  # and its last rate-row innovation
+            innov[i] = ost[OS_INNOV + i]
+        control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, pid_c, spin_c,
                      scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw)
         bad = False
         for i in range(4):

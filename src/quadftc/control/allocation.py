@@ -18,6 +18,7 @@ from ..plant.vehicle import (
     N_ROTORS,
     V_ALLOC,
     V_B,
+    V_OMAX,
     V_OMIN,
     V_OPP,
     V_RX,
@@ -69,6 +70,26 @@ def allocate(A, table, u, vp, out):
             out[i] = -np.sqrt(-s)
         else:
             out[i] = 0.0
+
+
+@jit_inline
+def allocate_yaw_last(A, table, u, vp, out):
+    """`allocate` with the yaw input u[3] given up first: scaled by the largest factor in
+    [0, 1] that keeps every rotor's S within [0, O_max^2] ([-O_max^2, O_max^2] for reversible
+    rotors) as far as (u1, u2, u3) leave room (the priority of PX4's mixer and of Beyer et
+    al. 2022); u[3] is written back scaled."""
+    smax = vp[V_OMAX] * vp[V_OMAX]
+    smin = -smax if vp[V_OMIN] < 0.0 else 0.0
+    scale = 1.0
+    for i in range(N_ROTORS):
+        base = A[table, i, 0] * u[0] + A[table, i, 1] * u[1] + A[table, i, 2] * u[2]
+        dy = A[table, i, 3] * u[3]
+        if dy > 0.0 and base + dy > smax:
+            scale = min(scale, max(0.0, (smax - base) / dy))
+        elif dy < 0.0 and base + dy < smin:
+            scale = min(scale, max(0.0, (smin - base) / dy))
+    u[3] *= scale
+    allocate(A, table, u, vp, out)
 
 
 @jit_inline

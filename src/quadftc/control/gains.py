@@ -38,6 +38,7 @@ RATE_OVER_MOTOR = (3, 4)  # k2 = 3 K_m / 4
 ATTITUDE_OVER_RATE = (3, 10)  # k1 = 3 k2 / 10
 VELOCITY_OVER_ATTITUDE = (2, 3)  # k4 = 2 k1 / 3
 POSITION_OVER_ATTITUDE = (1, 4)  # k3 = k1 / 4
+MOTOR_OVER_INCREMENTAL = 5  # the incremental form's low-pass at 1 / (5 K_m)
 BOUNDARY = 0.05
 OBSERVER_OVER_MOTOR = 2  # L = K_m / 2
 REFERENCE_VEHICLE = "physical"  # where the spinning controller's weights were found
@@ -160,14 +161,23 @@ def _is_paper_vehicle(v: Vehicle) -> bool:
     return any(v == preset(name) for name in PAPER_VEHICLES)
 
 
+def incremental_tau(v: Vehicle) -> float:
+    """The incremental form's low-pass [s] on vehicle v: 1 / (5 K_m), a fifth of the slower
+    motor time constant (the disturbance it rejects reaches the body through the motors)."""
+    return 1.0 / (MOTOR_OVER_INCREMENTAL * motor_bandwidth(v))
+
+
 def mssc_for(v: Vehicle, robust: bool) -> MSSCConfig:
     """The MSSC a run, a campaign or an environment flies on vehicle v: on the paper's two
     vehicles the report's settings (Table 2's gains, or the robust MSSC of the fault-tolerance
     study when robust); on any other vehicle the rule of mssc_gains (always robust: Table
-    2's gains were chosen for the paper's vehicle)."""
+    2's gains were chosen for the paper's vehicle). robust (the fault-tolerance study's
+    nominal loop) adds the incremental form at incremental_tau (docs/gains.md)."""
     if _is_paper_vehicle(v):
-        return physical_robust_mssc() if robust else MSSCConfig()
-    return mssc_gains(v)
+        base = physical_robust_mssc() if robust else MSSCConfig()
+    else:
+        base = mssc_gains(v)
+    return replace(base, incremental_tau=incremental_tau(v)) if robust else base
 
 
 def observer_for(v: Vehicle, base: ObserverConfig) -> ObserverConfig:

@@ -42,7 +42,8 @@ from ..plant.vehicle import V_G, V_I, V_M
 # Packed MSSC config.
 (C_K1, C_K2, C_K3, C_K4, C_RHO1, C_RHO2, C_RHO3, C_RHO4, C_BOUNDARY, C_TAU, C_FORM,
  C_ACC_MAX) = range(12)  # C_ACC_MAX: 3 slots (p, q, r)
-N_MSSC = 14
+C_INC_TAU = 14  # incremental form's low-pass [s], 0 = off
+N_MSSC = 15
 FORMS = {"paper": 0.0, "tracking": 1.0}
 
 # Controller state slots.
@@ -52,7 +53,8 @@ CS_XI2D = 4  # desired body velocity of Eq. (26)-(27), filtered (3)
 CS_X1D = 7  # desired x1 of Eq. (24) (6)
 CS_X2D = 13  # desired x2 of Eq. (25) (6)
 CS_UFB = 19  # feedback part of Eq. (28)'s virtual inputs, filtered (tracking form) (2)
-N_MSSC_STATE = 21
+CS_DIST = 21  # the rate rows' disturbance, low-passed (incremental form) (2: p, q)
+N_MSSC_STATE = 23
 
 # Scratch slots in wk (no array views in the hot loop: each costs refcounting).
 W_PD_DOT = 0
@@ -122,6 +124,7 @@ class MSSCConfig:
     deriv_tau: Annotated[float, bounds(0.0, 10.0)] = 0.0
     form: Literal["paper", "tracking"] = "paper"
     accel_limit: tuple[Accel, Accel, Accel] = (0.0, 0.0, 0.0)
+    incremental_tau: Annotated[float, bounds(0.0, 1.0)] = 0.0
 
     def __post_init__(self) -> None:
         # Theorem 2, Eq. (30)-(32): V2' < 0 needs k1 k2 >= ||B1||^2 / 4 over the
@@ -136,7 +139,8 @@ class MSSCConfig:
     def pack(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.rho1, self.rho2, self.rho3,
                          self.rho4, self.boundary, self.deriv_tau,
-                         FORMS[self.form], *self.accel_limit], dtype=np.float64)
+                         FORMS[self.form], *self.accel_limit, self.incremental_tau],
+                        dtype=np.float64)
 
 
 @jit_inline
@@ -216,9 +220,12 @@ def _desired_angle_rates(y, ref, R, wk, cs, ux, uy, theta_d, tau, dt, first, g):
 
 
 @jit_inline
-def mssc_control(y, ref, rotor, vp, cc, cs, dt, R, W, wk, u):
+def mssc_control(y, ref, rotor, innov, incremental, vp, cc, cs, dt, R, W, wk, u):
     """MSSC of Eq. (23)-(29); inputs written into u (4). ref: the reference (quadftc.paths);
-    rotor: the observer's rotor-speed estimate [rad/s]; wk: (N_WORK) scratch."""
+    rotor: the observer's rotor-speed estimate [rad/s]; innov: the observer's rate-row
+    innovation [rad/s^2], read by the incremental form where `incremental` (the loop's
+    nominal mode: once the supervisor accounts for a fault, the model's mismatch is known and
+    compensating it again would count it twice); wk: (N_WORK) scratch."""
     m, g = vp[V_M], vp[V_G]
     k1, k2, k3, k4 = cc[C_K1], cc[C_K2], cc[C_K3], cc[C_K4]
     bl, tau = cc[C_BOUNDARY], cc[C_TAU]
@@ -315,6 +322,17 @@ def mssc_control(y, ref, rotor, vp, cc, cs, dt, R, W, wk, u):
     # Eq. (25): u = B2^+ (x2d' - f2 - k s2 - rho2 sgn s2); B2^+ picks rows w, p, q, r,
     # the rate rows scaled by the inertia matrix.
     ap, aq, ar = wk[W_V2 + 3] - f2p, wk[W_V2 + 4] - f2q, wk[W_V2 + 5] - f2r
+    inc = cc[C_INC_TAU]
+    if inc > 0.0 and incremental:
+        # Incremental form (INDI, Sun et al. 2018): the measured minus the modelled angular
+        # acceleration, low-passed, taken off the roll and pitch rows' command.
+        a = dt / (inc + dt)
+        if first:
+            cs[CS_DIST], cs[CS_DIST + 1] = 0.0, 0.0
+        cs[CS_DIST] += a * (innov[0] - cs[CS_DIST])
+        cs[CS_DIST + 1] += a * (innov[1] - cs[CS_DIST + 1])
+        ap -= cs[CS_DIST]
+        aq -= cs[CS_DIST + 1]
     i = V_I
     u[0] = m * (wk[W_V2 + 2] - f2w)
     u[1] = vp[i] * ap + vp[i + 1] * aq + vp[i + 2] * ar

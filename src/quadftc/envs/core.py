@@ -26,7 +26,7 @@ from .._jit import jit, jit_parallel
 from .._schema import bounds, frozen
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..fdi.detection import DS_DETECTED, DS_EST, DS_MOTOR, DS_TIME, N_DET_STATE, DetectorConfig
-from ..fdi.observer import OS_ROTOR, ObserverConfig
+from ..fdi.observer import OS_INNOV, OS_ROTOR, ObserverConfig
 from ..metrics import M_CRASH, N_METRICS
 from ..paths import load_path, reference
 from ..paths.evaluate import N_REF, REF_POS
@@ -305,12 +305,13 @@ def info(fl: Flight) -> dict:
 
 def controller_inputs(fl: Flight) -> tuple:
     """What the built-in controllers read at the next tick: sensed state, reference, mode,
-    rotor-speed estimate, partial-loss average (quadftc.envs.policies)."""
+    rotor-speed estimate, rate-row innovation, partial-loss average (quadftc.envs.policies)."""
     st = fl.st
     ref = np.zeros(N_REF)
     reference(fl.packed[12], fl.t, ref)
     return (st[C_Y:C_Y + NE], ref, int(st[LS_MODE]),
-            st[C_OST + OS_ROTOR:C_OST + OS_ROTOR + N_ROTORS].copy(), float(st[LS_LOSS_AVG]))
+            st[C_OST + OS_ROTOR:C_OST + OS_ROTOR + N_ROTORS].copy(),
+            st[C_OST + OS_INNOV:C_OST + OS_INNOV + 3].copy(), float(st[LS_LOSS_AVG]))
 
 
 @jit_parallel

@@ -36,8 +36,8 @@ class BuiltinPolicy:
         controller would read; nothing of the true state)."""
         fl = self.env.flight
         pk = fl.packed
-        y, ref, mode, rotor_est, loss_avg = controller_inputs(fl)
-        policy_control(y, ref, mode, rotor_est, loss_avg, pk[1], pk[6], pk[7], pk[8],
+        y, ref, mode, rotor_est, innov, loss_avg = controller_inputs(fl)
+        policy_control(y, ref, mode, rotor_est, innov, loss_avg, pk[1], pk[6], pk[7], pk[8],
                        int(pk[10][U_SCHEME]), self.cs, self.ps, self.sst, fl.scn.dt,
                        self.omega)
         return self.omega

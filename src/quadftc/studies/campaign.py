@@ -34,13 +34,14 @@ from pydantic import ValidationError, field_validator
 from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
+from ..control.mssc import MSSCConfig
 from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..paths import check_feasible, load_path
 from ..plant.disturbances import Altitude, Turbulence, Uncertainty, WindConfig, WindSpeed
 from ..plant.faults import FAULT_TYPES, Fault, FaultType
 from ..plant.sensors import SensorConfig
-from ..plant.vehicle import N_ROTORS, load_vehicle
+from ..plant.vehicle import N_ROTORS, Vehicle, load_vehicle
 from ..simulation import Scenario, simulate_batch
 
 
@@ -184,6 +185,7 @@ class Pair:
     confirm_loss: Annotated[float, bounds(0.0, 1.0)] = 0.0
     detector: Literal["paper", "rate"] = "paper"
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] | None = None
+    incremental_tau_s: Annotated[float, bounds(0.0, 1.0)] | None = None
 
     def __post_init__(self) -> None:
         if not (0 < len(self.name) <= 200 and self.name.isprintable()):
@@ -389,6 +391,15 @@ def _path(name: str):
     return load_path(name)
 
 
+def _mssc(pr: Pair, nominal: Vehicle) -> MSSCConfig:
+    """The pair's MSSC on the nominal vehicle (gains.mssc_for), its incremental form's
+    low-pass replaced where the pair gives incremental_tau_s."""
+    m = mssc_for(nominal, pr.robust_mssc)
+    if pr.incremental_tau_s is not None:
+        m = replace(m, incremental_tau=pr.incremental_tau_s)
+    return m
+
+
 def _detector(pr: Pair, nominal, spec) -> DetectorConfig:
     """The pair's detector on the nominal vehicle (the rate detector's threshold by its rule
     from the spec's gyro noise unless the pair gives loss_threshold)."""
@@ -445,7 +456,7 @@ def flight(spec: Spec, group: Group, i: int) -> tuple[Scenario, dict[str, Any]]:
         observer=observer_for(nominal, ObserverConfig(kind=pr.observer,
                                                       limits=pr.observer_limits)),
         detector=_detector(pr, nominal, spec),
-        mssc=mssc_for(nominal, pr.robust_mssc),
+        mssc=_mssc(pr, nominal),
         scheme=pr.controller, path=_path(group.path), duration=spec.campaign.duration_s,
         seed=noise_seed, log_every=0, wind=wind, switch_delay=delay,
     )
