@@ -444,7 +444,7 @@ def control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, 
         nominal = mode == MODE_NOMINAL
         mssc_control(y, ref, rotor_est, innov, nominal, model, mssc_c, cs, dt, R, W, wk, u)
         table = TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode
-        if mssc_c[C_INC_TAU] > 0.0 and nominal:
+        if mssc_c[C_INC_TAU] > 0.0:  # yaw last in every mode (the lost ones have no yaw)
             allocate_yaw_last(A, table, u, model, omega_raw)
         else:
             allocate(A, table, u, model, omega_raw)
