@@ -91,6 +91,10 @@ def test_valid_spec_groups_and_chunks():
     (("angle_noise_rad = 0.002", "angle_noise_rad = 5.0"), "angle_noise_rad"),
     (('name = "spin"', 'name = ""'), "name"),
     (("robust_mssc = true", "robust_mssc = true\nincremental_tau_s = 5.0"), "incremental_tau_s"),
+    (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\ninertia_error = 0.9"),
+     "pairs[0].spin.inertia_error"),
+    (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\ninertia_eror = 0.1"),
+     "pairs[0].spin.inertia_eror"),
 ])
 def test_spec_errors_name_key_and_value(change, needle):
     with pytest.raises(SpecError) as e:
@@ -287,6 +291,18 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys, addr
     err = capsys.readouterr().err
     assert rc == 2 and address in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_pair_spin_table_reaches_the_scenario():
+    """[pairs.spin] sets the spinning controller's fields (SpinConfig) for that pair; without
+    it the pair flies the defaults."""
+    from quadftc.control.spinning import SpinConfig
+
+    plain = parse_spec(spec_text())
+    assert flight(plain, plain.groups[0], 0)[0].spin == SpinConfig()
+    spec = parse_spec(spec_text() + "\n[pairs.spin]\ninertia_error = 0.0\nboost = 0.5\n")
+    scn, _ = flight(spec, spec.groups[0], 0)
+    assert scn.spin == SpinConfig(inertia_error=0.0, boost=0.5)
 
 
 def test_pair_detector_and_gains_reach_the_scenario():

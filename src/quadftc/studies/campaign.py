@@ -35,6 +35,7 @@ from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, repla
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..control.mssc import MSSCConfig
+from ..control.spinning import SpinConfig
 from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..paths import check_feasible, load_path
@@ -186,6 +187,7 @@ class Pair:
     detector: Literal["paper", "rate"] = "paper"
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] | None = None
     incremental_tau_s: Annotated[float, bounds(0.0, 1.0)] | None = None
+    spin: SpinConfig = SpinConfig()
 
     def __post_init__(self) -> None:
         if not (0 < len(self.name) <= 200 and self.name.isprintable()):
@@ -456,7 +458,7 @@ def flight(spec: Spec, group: Group, i: int) -> tuple[Scenario, dict[str, Any]]:
         observer=observer_for(nominal, ObserverConfig(kind=pr.observer,
                                                       limits=pr.observer_limits)),
         detector=_detector(pr, nominal, spec),
-        mssc=_mssc(pr, nominal),
+        mssc=_mssc(pr, nominal), spin=pr.spin,
         scheme=pr.controller, path=_path(group.path), duration=spec.campaign.duration_s,
         seed=noise_seed, log_every=0, wind=wind, switch_delay=delay,
     )
