@@ -45,6 +45,7 @@ def test_a_longer_latency_does_not_help_and_zero_latency_survives():
         assert by[(k, 0.3)]["latency_s"] > by[(k, 0.0)]["latency_s"] >= 0.0
     text = markdown(env, figure=None)
     assert "| 1 | 0 ms | 0 ms | 1 of 2 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |" in text
+    assert "the MSSC flies in its incremental form (low-pass 10.0 ms)" in text
 
 
 def test_envelope_cli_writes_table_figure_and_summary(tmp_path):
@@ -98,7 +99,9 @@ def test_envelope_markdown_is_exactly_the_hand_worked_summary():
         "Complete loss of one motor; the spinning controller takes over `switch delay` after "
         "the rate detector isolates it (detection 100.0-200.0 ms after the fault). Noise "
         "0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs 10 s past the "
-        "fault; lost = ground contact, divergence or NaN (a flip alone is not). 18 flights.\n\n"
+        "fault; lost = ground contact, divergence or NaN (a flip alone is not). 18 flights. "
+        "Until the switch the MSSC flies in its incremental form (low-pass 10.0 ms) with the "
+        "yaw input given up first (docs/spinning-flight.md, section 3).\n\n"
         "| Motor | Largest switch delay survived at every fault time | Largest survived at "
         "any | Survived (of flights) | Tip before the switch |\n|---|---|---|---|---|\n"
         "| 1 | 0 ms | 1000 ms | 5 of 6 | 90 rad/s^2 (26 deg, 9.0 rad/s at 100 ms) |\n"

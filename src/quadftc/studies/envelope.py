@@ -133,6 +133,15 @@ def ms_text(x: float | None) -> str:
     return "none" if x is None else f"{1e3 * x:.0f} ms"
 
 
+def _nominal_text(env: Envelope) -> str:
+    tau = envelope_setting(env.vehicle, env.path).mssc.incremental_tau
+    if tau > 0.0:
+        return (f"Until the switch the MSSC flies in its incremental form (low-pass "
+                f"{1e3 * tau:.1f} ms) with the yaw input given up first "
+                "(docs/spinning-flight.md, section 3).")
+    return "Until the switch the MSSC flies as written."
+
+
 def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     """ENVELOPE.md: the setting, the largest latency survived per motor, the grid."""
     rows = env.rows
@@ -147,7 +156,7 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
             if det else "never")
          + f"). Noise 0.002 rad / 0.01 rad/s, gyro clipped at +-2000 deg/s; each flight runs "
          f"{FLY_ON_S:g} s past the fault; lost = ground contact, divergence or NaN "
-         f"(a flip alone is not). {len(rows)} flights.\n",
+         f"(a flip alone is not). {len(rows)} flights. " + _nominal_text(env) + "\n",
          "| Motor | Largest switch delay survived at every fault time | Largest survived at "
          "any | Survived (of flights) | Tip before the switch |", "|---|---|---|---|---|"]
     for k in env.motors:
