@@ -67,16 +67,19 @@ def test_yaw_last_keeps_every_rotor_in_range_where_yaw_alone_left_it(x):
     A = allocation_tables(vp)
     smax = v.speed_max_rad_s ** 2
     mg = v.mass_kg * v.gravity_m_s2
-    u = np.array([mg * (1.0 + 0.5 * x[0]), 0.2 * x[1], 0.2 * x[2], 0.1 * x[3]])
+    # Collective 0.5-1.5 m g, roll and pitch within what leaves every rotor in range without
+    # yaw (0.1 N m moves a rotor by 0.48 of its squared speed at 0.5 m g), yaw up to 0.1 N m
+    # (past the range for much of the draw).
+    u = np.array([mg * (1.0 + 0.5 * x[0]), 0.1 * x[1], 0.1 * x[2], 0.1 * x[3]])
     base = _squares(A, np.array([u[0], u[1], u[2], 0.0]))
+    assert base.min() >= 0.0 and base.max() <= smax  # the premise: room without yaw
     w = u.copy()
     allocate_yaw_last(A, 0, w, vp, np.zeros(4))
     s = _squares(A, w)
     assert abs(w[3]) <= abs(u[3]) and np.sign(w[3]) * np.sign(u[3]) >= 0.0
-    if base.min() >= 0.0 and base.max() <= smax:  # room without yaw: the result is in range
-        assert s.min() >= -1e-9 * smax and s.max() <= smax * (1 + 1e-9)
-    if 0.0 < abs(w[3]) < abs(u[3]):  # scaled: some rotor sits at a bound
-        assert min(abs(s.min()), abs(s.max() - smax)) <= 1e-9 * smax
+    assert s.min() >= -1e-9 * smax and s.max() <= smax * (1 + 1e-9)
+    at_bound = min(abs(s.min()), abs(s.max() - smax)) <= 1e-9 * smax
+    assert w[3] == u[3] or at_bound  # scaled only as far as a rotor needs
 
 
 def _flight(plant, path, tau, **kw):

@@ -520,6 +520,8 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     omax, omin = plant[V_OMAX], plant[V_OMIN]
     if mode > MODE_PARTIAL:
         reweight(A, mode - MODE_PARTIAL, 1.0 - min(MAX_REWEIGHT_LOSS, max(0.0, loss_avg)))
+    for i in range(3):  # the observer's last rate-row innovation; each tick renews it below
+        innov[i] = ost[OS_INNOV + i]
     flown = 0
 
     while flown < n_ticks and st[LS_DONE] < 0.5:
@@ -536,8 +538,6 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         # Controller for this tick, allocator, motors' range clip.
         for i in range(N_ROTORS):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        for i in range(3):  # and its last rate-row innovation
-            innov[i] = ost[OS_INNOV + i]
         control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, pid_c, spin_c,
                      scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw)
         bad = False

@@ -324,15 +324,13 @@ def mssc_control(y, ref, rotor, innov, incremental, vp, cc, cs, dt, R, W, wk, u)
     ap, aq, ar = wk[W_V2 + 3] - f2p, wk[W_V2 + 4] - f2q, wk[W_V2 + 5] - f2r
     inc = cc[C_INC_TAU]
     if inc > 0.0 and incremental:
-        # Incremental form (INDI, Sun et al. 2018): the measured minus the modelled angular
-        # acceleration, low-passed, taken off the roll and pitch rows' command.
-        a = dt / (inc + dt)
-        if first:
-            cs[CS_DIST], cs[CS_DIST + 1] = 0.0, 0.0
-        cs[CS_DIST] += a * (innov[0] - cs[CS_DIST])
-        cs[CS_DIST + 1] += a * (innov[1] - cs[CS_DIST + 1])
-        ap -= cs[CS_DIST]
-        aq -= cs[CS_DIST + 1]
+        # Incremental form (INDI, Sun et al. 2018): the innovation of Eq. (8)'s rate rows
+        # (measured minus modelled angular acceleration), low-passed by the filter of the
+        # desired signals, taken off the roll and pitch rows' command.
+        dp, _ = desired_rate(cs, CS_DIST, innov[0], inc, dt, first)
+        dq, _ = desired_rate(cs, CS_DIST + 1, innov[1], inc, dt, first)
+        ap -= dp
+        aq -= dq
     i = V_I
     u[0] = m * (wk[W_V2 + 2] - f2w)
     u[1] = vp[i] * ap + vp[i + 1] * aq + vp[i + 2] * ar
