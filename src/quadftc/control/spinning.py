@@ -272,23 +272,86 @@ def spinning_equilibrium(v: Vehicle, lost: int) -> RelaxedHover:
     return relaxed_hover(v, lost, 0.0)
 
 
-def uncontrollable_spin(v: Vehicle, lost: int) -> float:
-    """Spin rate [rad/s] at which the pair's one torque axis loses the other axis: the rate
-    about the axis across the pair no longer couples to the rate about the pair's own axis,
-    the body's and the rotors' gyroscopic effects cancelling."""
-    eq = spinning_equilibrium(v, lost)
-    vp = v.pack()
+def _pair_axes(v: Vehicle, lost: int) -> tuple[np.ndarray, np.ndarray]:
+    """(e, across) in the body's xy plane: e the pair's torque axis, across the pair's own
+    line, about which the pair has no torque."""
     a, c = v.remaining_pair(lost)
     cpt = v.torque_per_thrust()
     d = cpt[c - 1, :2] - cpt[a - 1, :2]
     e = d / np.linalg.norm(d)
-    across = np.array([-e[1], e[0]])
+    return e, np.array([-e[1], e[0]])
 
-    def coupling(r: float) -> float:  # d(rate across)'/d(rate about e): affine in r
-        return float(across @ rate_jacobian(v, r, eq.net_rotor_speed, vp) @ e)
 
-    c0, c1 = coupling(0.0), coupling(1.0)
-    return -c0 / (c1 - c0)
+def _coupling_zero(v: Vehicle, lost: int, to: np.ndarray, frm: np.ndarray) -> float:
+    """Spin [rad/s] at which d(rate about `to`)'/d(rate about `frm`) of the rate rows of
+    Eq. (8) vanishes, at the two-rotor hover's net rotor speed (the coupling is affine in r)."""
+    eq = spinning_equilibrium(v, lost)
+    vp = v.pack()
+    c0, c1 = (float(to @ rate_jacobian(v, r, eq.net_rotor_speed, vp) @ frm) for r in (0.0, 1.0))
+    return -c0 / (c1 - c0) if c1 != c0 else np.inf
+
+
+def uncontrollable_spin(v: Vehicle, lost: int) -> float:
+    """Spin rate [rad/s] at which the pair's one torque axis loses the other axis: the rate
+    about the axis across the pair no longer couples to the rate about the pair's own axis,
+    the body's and the rotors' gyroscopic effects cancelling."""
+    e, across = _pair_axes(v, lost)
+    return _coupling_zero(v, lost, across, e)
+
+
+def coupling_window(v: Vehicle, lost: int) -> tuple[float, float]:
+    """The spins [rad/s] (smaller |r| first) at which each of the two cross couplings
+    between the rates about the pair's torque axis and about its line vanishes. They meet
+    (at r*) where the body's moments about those two axes are equal; between them the free
+    transverse motion is a saddle instead of a precession (docs/spinning-flight.md, section
+    2, "The asymmetric window")."""
+    e, across = _pair_axes(v, lost)
+    zs = sorted((_coupling_zero(v, lost, across, e), _coupling_zero(v, lost, e, across)),
+                key=abs)
+    return zs[0], zs[1]
+
+
+def pair_asymmetry(v: Vehicle, lost: int, error: float) -> float:
+    """|I_e - I_u| [kg m^2]: the difference of the body's moments about the pair's torque
+    axis and its line, plus what the moments' errors (each up to the fraction `error` of its
+    own, independently) can add to it: error sqrt(I_x^2 + I_y^2) |cos 2 phi|, phi the pair's
+    angle to body x (0 on a diagonal pair of an X frame, whose two moments stay equal)."""
+    e, across = _pair_axes(v, lost)
+    inertia = v.inertia_matrix[:2, :2]
+    ix, iy = inertia[0, 0], inertia[1, 1]
+    own = abs(float(e @ inertia @ e - across @ inertia @ across))
+    return own + error * float(np.hypot(ix, iy)) * abs(e[0] ** 2 - e[1] ** 2)
+
+
+def trap_rate(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
+    """The transverse rate [rad/s] at which a pair asymmetry dI (`pair_asymmetry` with
+    cfg.asymmetry_error) brakes the spin-up at r* as hard as the rotors drive it:
+    sqrt(tau_net / dI), tau_net the rotors' yaw torque at the quasi-equilibrium frozen at r*
+    less the body's yaw drag there. inf where nothing is trapped (no asymmetry, or a steady
+    spin that stops short of r*)."""
+    plan = recovery_plan(v, lost, cfg)
+    star = uncontrollable_spin(v, lost)
+    d_i = pair_asymmetry(v, lost, cfg.asymmetry_error)
+    if not np.isfinite(star) or abs(plan.steady.spin) <= abs(star) or d_i <= 0.0:
+        return np.inf
+    r = float(np.sign(plan.steady.spin) * abs(star))
+    eq = relaxed_hover(v, lost, _rho_at(plan, r), spin=r)
+    kl, kq = v.rotational_drag_n_m_s[2], v.rotational_drag_quadratic_n_m_s2[2]
+    net = abs(eq.yaw_torque) - (kl * abs(r) + kq * r * r)
+    return float(np.sqrt(net / d_i)) if net > 0.0 else np.inf
+
+
+def rate_weight(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
+    """The LQR weight on the body-rate deviation after losing rotor `lost`: cfg.q_rate, or
+    more where the asymmetric window can trap the spin-up, so that a transverse rate of
+    `trap_rate` costs as much as a radian of axis error: max(q_rate, q_axis / w_trap^2)."""
+    w = trap_rate(v, lost, cfg)
+    return max(cfg.q_rate, cfg.q_axis / (w * w)) if np.isfinite(w) else cfg.q_rate
+
+
+def _weighted(v: Vehicle, lost: int, cfg: SpinConfig) -> SpinConfig:
+    """cfg with q_rate at `rate_weight` for this loss."""
+    return dataclasses.replace(cfg, q_rate=rate_weight(v, lost, cfg))
 
 
 def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
@@ -336,7 +399,9 @@ class SpinConfig:
     have. inertia_error: near the uncontrollable spin r* the two-rotor gains are chosen in
     flight among designs for I_z - (I_x + I_y) / 2 off the model's by up to this fraction
     (seven hypotheses), by the coupling measured from the gyro since the switch (0: the
-    model's design only; docs/spinning-flight.md, section 2).
+    model's design only; docs/spinning-flight.md, section 2). asymmetry_error: each
+    principal moment may be off by this fraction (independently) when the weight on the
+    rates is raised against the asymmetric window (`rate_weight`; 0: q_rate as given).
     """
 
     q_rate: Weight = 1.1
@@ -354,6 +419,7 @@ class SpinConfig:
     boost_max_g: Annotated[float, bounds(0.0, 100.0)] = 1.5
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
+    asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
 
 
 HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
@@ -573,6 +639,7 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         np.ndarray, list[DesignPoint], np.ndarray, np.ndarray, list[DesignPoint | None]]:
     """_gain_tables' four and each grid spin's own design (None where its quasi-equilibrium
     has no solution), for `hypotheses`."""
+    cfg = _weighted(v, lost, cfg)
     plan = recovery_plan(v, lost, cfg)
     rs = spin_grid(plan)
     points: list[DesignPoint | None] = []
@@ -740,6 +807,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     the model's quasi-equilibrium (the hypothesis changes the rate rows of Eq. 8 only). The
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
+    cfg = _weighted(v, lost, cfg)
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
     c0, dc, ct, cuu, dct, om0, t0 = (np.zeros(N_GRID) for _ in range(7))
     band = np.zeros(N_GRID, dtype=bool)
