@@ -349,9 +349,38 @@ def rate_weight(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
     return max(cfg.q_rate, cfg.q_axis / (w * w)) if np.isfinite(w) else cfg.q_rate
 
 
-def _weighted(v: Vehicle, lost: int, cfg: SpinConfig) -> SpinConfig:
-    """cfg with q_rate at `rate_weight` for this loss."""
-    return dataclasses.replace(cfg, q_rate=rate_weight(v, lost, cfg))
+def trap_window(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float]:
+    """The |spins| [rad/s] over which `rate_weight` applies: the span of the coupling windows
+    of v with the moments' error part of `pair_asymmetry` put, half each way, on the moment
+    about the pair's torque axis against that about its line (both signs), BAND_WIDEN wider
+    each side; (0, 0) where nothing is trapped (`trap_rate` inf)."""
+    if not np.isfinite(trap_rate(v, lost, cfg)):
+        return 0.0, 0.0
+    e, across = _pair_axes(v, lost)
+    err = pair_asymmetry(v, lost, cfg.asymmetry_error) - pair_asymmetry(v, lost, 0.0)
+    inertia = v.inertia_matrix
+    spins = [abs(uncontrollable_spin(v, lost))]
+    for sign in (1.0, -1.0):
+        shifted = inertia.copy()
+        shifted[:2, :2] += sign * err * (np.outer(e, e) - np.outer(across, across))
+        w = v.with_(inertia_kg_m2=(shifted[0, 0], shifted[1, 1], shifted[2, 2]),
+                    products_of_inertia_kg_m2=(shifted[0, 1], shifted[0, 2], shifted[1, 2]))
+        spins += [abs(r) for r in coupling_window(w, lost) if np.isfinite(r)]
+    return min(spins) / BAND_WIDEN, max(spins) * BAND_WIDEN
+
+
+def _weights(v: Vehicle, lost: int, cfg: SpinConfig,
+             raised: bool) -> tuple[SpinConfig, float, float]:
+    """cfg with q_rate at `rate_weight`, and the |spins| of `trap_window` where it flies
+    (none unless raised)."""
+    lo, hi = trap_window(v, lost, cfg) if raised else (0.0, -1.0)
+    return dataclasses.replace(cfg, q_rate=rate_weight(v, lost, cfg)), lo, hi
+
+
+def _at(weights: tuple[SpinConfig, float, float], cfg: SpinConfig, r: float) -> SpinConfig:
+    """The configuration whose weights the design at spin r uses."""
+    raised, lo, hi = weights
+    return raised if lo <= abs(r) <= hi else cfg
 
 
 def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
@@ -635,11 +664,12 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
     return _tables(v, lost, cfg)[:4]
 
 
-def _tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
+def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: bool = False) -> tuple[
         np.ndarray, list[DesignPoint], np.ndarray, np.ndarray, list[DesignPoint | None]]:
     """_gain_tables' four and each grid spin's own design (None where its quasi-equilibrium
-    has no solution), for `hypotheses`."""
-    cfg = _weighted(v, lost, cfg)
+    has no solution), for `hypotheses`; raised: the rate weight of `rate_weight` over the
+    trap window."""
+    weights = _weights(v, lost, cfg, raised)
     plan = recovery_plan(v, lost, cfg)
     rs = spin_grid(plan)
     points: list[DesignPoint | None] = []
@@ -655,7 +685,7 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
         guess = d.hover
         own[int(i)] = d
         try:
-            k = _lqr(d, cfg)
+            k = _lqr(d, _at(weights, cfg, float(rs[i])))
         except (np.linalg.LinAlgError, ValueError):
             continue  # not stabilisable at this spin rate (see uncontrollable_spin)
         chosen[int(i)] = d
@@ -759,6 +789,7 @@ def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> Non
 N_HYP = 7  # inertia hypotheses of the adaptive band, evenly over +-inertia_error
 N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
 BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
+TRAP_LATCH = 0.25  # the raised tables fly past this fraction of trap_rate at the switch
 
 
 def hypothesis_vehicle(v: Vehicle, g: float) -> Vehicle:
@@ -801,13 +832,13 @@ OM_STEP = 0.05  # relative change of the design's thrusts for c's slope in the r
 
 def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
                points: list[DesignPoint], K_model: np.ndarray,
-               own: list[DesignPoint | None]) -> Hypotheses:
+               own: list[DesignPoint | None], raised: bool = False) -> Hypotheses:
     """The adaptive band's tables (see SpinConfig.inertia_error): at each two-rotor point of
     the grid, its own design (`_tables`) for each of N_HYP inertia hypotheses, linearised at
     the model's quasi-equilibrium (the hypothesis changes the rate rows of Eq. 8 only). The
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
-    cfg = _weighted(v, lost, cfg)
+    weights = _weights(v, lost, cfg, raised)
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
     c0, dc, ct, cuu, dct, om0, t0 = (np.zeros(N_GRID) for _ in range(7))
     band = np.zeros(N_GRID, dtype=bool)
@@ -874,7 +905,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
             dh = dataclasses.replace(d, A=A)
             try:
-                k = _lqr(dh, cfg)[0]
+                k = _lqr(dh, _at(weights, cfg, float(rs[i])))[0]
             except (np.linalg.LinAlgError, ValueError):
                 continue  # not stabilisable: this hypothesis's r*
             if levels is not None and cs[i, h] * c_start[h] > 0.0:
@@ -928,7 +959,9 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # (4 x N_IN), and per grid point a row of G_* values.
 (S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
  S_THRUST_USE, S_INERTIA_ERR) = range(10)
-S_BLOCKS = 10
+S_TRAP = 10  # per lost rotor: the body rate [rad/s] at the switch past which the raised
+# tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
+S_BLOCKS = S_TRAP + N_ROTORS
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
@@ -947,7 +980,8 @@ N_ROW = G_HK + N_HYP * N_HK
 B_R0, B_STEP, B_TOP, B_BASIS = 0, 1, 2, 3  # B_TOP: the adaptive band's largest |r| (0: none)
 B_ROWS = B_BASIS + N_ROTORS * N_IN
 N_BLOCK = B_ROWS + N_GRID * N_ROW
-N_SPIN = S_BLOCKS + N_ROTORS * N_BLOCK
+N_RAISED = N_ROTORS * N_BLOCK  # offset of the raised blocks (rate_weight) from the plain ones
+N_SPIN = S_BLOCKS + 2 * N_RAISED
 
 
 @lru_cache(maxsize=64)
@@ -958,31 +992,42 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
     for lost in range(1, N_ROTORS + 1):
-        rs, points, K, dK, own = _tables(model, lost, cfg)
-        hy = hypotheses(model, lost, cfg, rs, points, K, own)
-        base = S_BLOCKS + (lost - 1) * N_BLOCK
-        out[base + B_R0] = rs[0]
-        out[base + B_STEP] = rs[1] - rs[0]
-        out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
-        out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
-        for i, d in enumerate(points):
-            row = base + B_ROWS + i * N_ROW
-            out[row + G_P], out[row + G_Q] = d.hover.rates[0], d.hover.rates[1]
-            out[row + G_AXIS:row + G_AXIS + 3] = d.axis
-            out[row + G_T1:row + G_T1 + 3] = d.t1
-            out[row + G_T2:row + G_T2 + 3] = d.t2
-            out[row + G_DIST:row + G_DIST + N_ROTORS] = d.dist
-            out[row + G_K:row + G_DK] = K[i].ravel()
-            out[row + G_DK:row + G_DU_LIM] = dK[i, 0, :4]
-            out[row + G_DU_LIM] = differential_authority(model, lost, d)
-            out[row + G_U:row + G_U + 2], out[row + G_A:row + G_A + 2] = hy.u[i], hy.a[i]
-            out[row + G_C0], out[row + G_DC], out[row + G_CT] = hy.c0[i], hy.dc[i], hy.ct[i]
-            out[row + G_T0] = hy.t0[i]
-            out[row + G_CUU], out[row + G_DCT], out[row + G_OM0] = hy.cuu[i], hy.dct[i], hy.om0[i]
-            out[row + G_BAND] = float(hy.band[i])
-            out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
+        w = trap_rate(model, lost, cfg)
+        out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
+        _pack_block(out, model, lost, cfg, S_BLOCKS + (lost - 1) * N_BLOCK, raised=False)
+        if np.isfinite(w):
+            _pack_block(out, model, lost, cfg, S_BLOCKS + N_RAISED + (lost - 1) * N_BLOCK,
+                        raised=True)
     out.flags.writeable = False
     return out
+
+
+def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, base: int,
+                raised: bool) -> None:
+    """One lost rotor's tables into out[base:base + N_BLOCK]: with the raised rate weight
+    over the trap window (`rate_weight`, `trap_window`) or without."""
+    rs, points, K, dK, own = _tables(model, lost, cfg, raised)
+    hy = hypotheses(model, lost, cfg, rs, points, K, own, raised)
+    out[base + B_R0] = rs[0]
+    out[base + B_STEP] = rs[1] - rs[0]
+    out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
+    out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
+    for i, d in enumerate(points):
+        row = base + B_ROWS + i * N_ROW
+        out[row + G_P], out[row + G_Q] = d.hover.rates[0], d.hover.rates[1]
+        out[row + G_AXIS:row + G_AXIS + 3] = d.axis
+        out[row + G_T1:row + G_T1 + 3] = d.t1
+        out[row + G_T2:row + G_T2 + 3] = d.t2
+        out[row + G_DIST:row + G_DIST + N_ROTORS] = d.dist
+        out[row + G_K:row + G_DK] = K[i].ravel()
+        out[row + G_DK:row + G_DU_LIM] = dK[i, 0, :4]
+        out[row + G_DU_LIM] = differential_authority(model, lost, d)
+        out[row + G_U:row + G_U + 2], out[row + G_A:row + G_A + 2] = hy.u[i], hy.a[i]
+        out[row + G_C0], out[row + G_DC], out[row + G_CT] = hy.c0[i], hy.dc[i], hy.ct[i]
+        out[row + G_T0] = hy.t0[i]
+        out[row + G_CUU], out[row + G_DCT], out[row + G_OM0] = hy.cuu[i], hy.dct[i], hy.om0[i]
+        out[row + G_BAND] = float(hy.band[i])
+        out[row + G_HK:row + N_ROW] = hy.K[i].ravel()
 
 
 def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
@@ -997,7 +1042,8 @@ SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (la
 SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 12, 13, 14, 15, 16, 17, 18
 SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error (diagnostic)
 SS_OF = 21  # low-passed net rotor speed deviation [rad/s]
-N_SPIN_STATE = 22
+SS_TRAP = 22  # 1: the switch found the body rate past sc[S_TRAP]: the raised tables fly
+N_SPIN_STATE = 23
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_S = 0.05  # [s] of data before the estimate is used
 EST_MEMORY_S = 0.5  # [s] time constant of the estimate's forgetting
@@ -1113,8 +1159,13 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             fz = m * (a + g)
     fz = max(fz, MIN_THRUST_FRACTION * mg)
 
-    # The design frozen at the sensed spin rate (linear interpolation in the table).
-    base = S_BLOCKS + (lost - 1) * N_BLOCK
+    # The design frozen at the sensed spin rate (linear interpolation in the table); the
+    # raised tables (rate_weight) if the switch found the body rate past their latch.
+    if first:
+        trap = sc[S_TRAP + lost - 1]
+        st[SS_TRAP] = 1.0 if trap > 0.0 and y[E_P] * y[E_P] + y[E_Q] * y[E_Q] > trap * trap \
+            else 0.0
+    base = S_BLOCKS + (lost - 1) * N_BLOCK + (N_RAISED if st[SS_TRAP] > 0.5 else 0)
     fidx = min(max((y[E_R] - sc[base + B_R0]) / sc[base + B_STEP], 0.0), N_GRID - 1.000001)
     j = int(fidx)
     wgt = fidx - j
