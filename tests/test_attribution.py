@@ -48,7 +48,7 @@ robust_mssc = true
 """
 
 
-def spec(delay="[0.06, 0.1]", wind="[0.0, 1.5]", turbulence="light"):
+def spec(delay="[0.12, 0.2]", wind="[0.0, 1.5]", turbulence="light"):
     return parse_spec(SPEC.format(delay=delay, wind=wind, turbulence=turbulence))
 
 
@@ -97,9 +97,10 @@ def test_flights_lost_to_the_latency_survive_an_instant_switch(campaign):
     s, table, _ = campaign
     lost = table[~table.healthy & table.crashed]
     att = attribute(s, table)
-    # Measured: 5 of the 12 faulty flights lost at 69-91 ms on the 1 m path (8 at 61-91 ms
-    # before the MSSC's incremental form), every one surviving the switch at the isolation
-    # (physical survives every motor at 0 ms).
+    # Measured: 6 of the 12 faulty flights lost at 131-182 ms on the 1 m path, every one
+    # surviving the switch at the isolation (physical survives every motor at 0 ms). At 60-100
+    # ms none is lost since the raised rate weight (5 at 69-91 ms before it, 8 at 61-91 ms
+    # before the MSSC's incremental form).
     assert len(att) == len(lost) >= 4
     assert list(att.flight) == sorted(lost.flight)
     assert att["without switch delay"].all()

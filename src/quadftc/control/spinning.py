@@ -32,7 +32,7 @@ from scipy.linalg import solve_continuous_are
 from scipy.optimize import minimize
 
 from .._jit import jit_inline
-from .._schema import bounds, frozen
+from .._schema import PhysicsWarning, bounds, frozen
 from ..paths.evaluate import REF_POS
 from ..plant.model import (
     E_P,
@@ -363,8 +363,10 @@ def trap_window(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float]:
     for sign in (1.0, -1.0):
         shifted = inertia.copy()
         shifted[:2, :2] += sign * err * (np.outer(e, e) - np.outer(across, across))
-        w = v.with_(inertia_kg_m2=(shifted[0, 0], shifted[1, 1], shifted[2, 2]),
-                    products_of_inertia_kg_m2=(shifted[0, 1], shifted[0, 2], shifted[1, 2]))
+        with warnings.catch_warnings():  # a hypothesis, never flown: a moment moved by the
+            warnings.simplefilter("ignore", PhysicsWarning)  # allowance may pass the others' sum
+            w = v.with_(inertia_kg_m2=(shifted[0, 0], shifted[1, 1], shifted[2, 2]),
+                        products_of_inertia_kg_m2=(shifted[0, 1], shifted[0, 2], shifted[1, 2]))
         spins += [abs(r) for r in coupling_window(w, lost) if np.isfinite(r)]
     return min(spins) / BAND_WIDEN, max(spins) * BAND_WIDEN
 
@@ -377,10 +379,10 @@ def _weights(v: Vehicle, lost: int, cfg: SpinConfig,
     return dataclasses.replace(cfg, q_rate=rate_weight(v, lost, cfg)), lo, hi
 
 
-def _at(weights: tuple[SpinConfig, float, float], cfg: SpinConfig, r: float) -> SpinConfig:
-    """The configuration whose weights the design at spin r uses."""
+def _at(weights: tuple[SpinConfig, float, float], r: float) -> float | None:
+    """The raised weight on the unactuated rate of the design at spin r, or None."""
     raised, lo, hi = weights
-    return raised if lo <= abs(r) <= hi else cfg
+    return raised.q_rate if lo <= abs(r) <= hi else None
 
 
 def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
@@ -630,8 +632,13 @@ def reduced_model(v: Vehicle, lost: int, r: float,
     return d.A, d.B
 
 
-def _lqr(d: DesignPoint, cfg: SpinConfig) -> np.ndarray:
+def _lqr(d: DesignPoint, cfg: SpinConfig, q_unactuated: float | None = None) -> np.ndarray:
+    """LQR gains of design d; q_unactuated: the weight on the rate the pair's difference does
+    not drive (`_unactuated`), cfg.q_rate on the one it does (both cfg.q_rate if None)."""
     Q = np.diag([cfg.q_rate, cfg.q_rate, cfg.q_axis, cfg.q_axis] + [cfg.q_input] * d.m)
+    if q_unactuated is not None:
+        u = _unactuated(d)[0]
+        Q[:2, :2] += (q_unactuated - cfg.q_rate) * np.outer(u, u)
     Rw = cfg.r_input * np.eye(d.m)
     P = solve_continuous_are(d.A, d.B, Q, Rw)
     return np.linalg.solve(Rw, d.B.T @ P)
@@ -685,7 +692,7 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: bool = False) -> tup
         guess = d.hover
         own[int(i)] = d
         try:
-            k = _lqr(d, _at(weights, cfg, float(rs[i])))
+            k = _lqr(d, cfg, _at(weights, float(rs[i])))
         except (np.linalg.LinAlgError, ValueError):
             continue  # not stabilisable at this spin rate (see uncontrollable_spin)
         chosen[int(i)] = d
@@ -789,7 +796,8 @@ def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> Non
 N_HYP = 7  # inertia hypotheses of the adaptive band, evenly over +-inertia_error
 N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
 BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
-TRAP_LATCH = 0.25  # the raised tables fly past this fraction of trap_rate at the switch
+TRAP_LATCH = 1 / 3  # the raised tables fly past this fraction of trap_rate at the switch: the
+# recovery's first swing is 2.5-6 times the transverse rate the switch finds (measured)
 
 
 def hypothesis_vehicle(v: Vehicle, g: float) -> Vehicle:
@@ -905,7 +913,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
             dh = dataclasses.replace(d, A=A)
             try:
-                k = _lqr(dh, _at(weights, cfg, float(rs[i])))[0]
+                k = _lqr(dh, cfg, _at(weights, float(rs[i])))[0]
             except (np.linalg.LinAlgError, ValueError):
                 continue  # not stabilisable: this hypothesis's r*
             if levels is not None and cs[i, h] * c_start[h] > 0.0:
@@ -1043,7 +1051,9 @@ SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 12, 13, 14, 15, 16, 17, 18
 SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error (diagnostic)
 SS_OF = 21  # low-passed net rotor speed deviation [rad/s]
 SS_TRAP = 22  # 1: the switch found the body rate past sc[S_TRAP]: the raised tables fly
-N_SPIN_STATE = 23
+SS_CALM = 23  # [s] since the rate's deviation last exceeded sc[S_TRAP] (raised tables only)
+N_SPIN_STATE = 24
+TRAP_CALM_S = 0.5  # the raised tables give way once the deviation has stayed below for this
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_S = 0.05  # [s] of data before the estimate is used
 EST_MEMORY_S = 0.5  # [s] time constant of the estimate's forgetting
@@ -1222,6 +1232,11 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         du2 += sc[base + B_BASIS + N_IN * i + 1] * fi / mg
     z0 = y[E_P] - _interp(sc, row0, row1, wgt, G_P)
     z1 = y[E_Q] - _interp(sc, row0, row1, wgt, G_Q)
+    if st[SS_TRAP] > 0.5:  # the recovery is over when the deviation stays small: plain tables
+        trap = sc[S_TRAP + lost - 1]
+        st[SS_CALM] = 0.0 if first or z0 * z0 + z1 * z1 > trap * trap else st[SS_CALM] + dt
+        if st[SS_CALM] >= TRAP_CALM_S:
+            st[SS_TRAP] = 0.0
     c1, c2 = 0.0, 0.0
     for k in range(N_Z):
         zk = z0 if k == 0 else z1 if k == 1 else e1 if k == 2 else e2 if k == 3 else \
