@@ -433,13 +433,16 @@ def test_instant_switch_flies_the_uncapped_lqr_and_a_late_one_the_cap():
     """The envelope's setting on `physical` (rate detector), motor 1 lost at 22 s, 10 s flown
     after: switched at once, the uncapped design's post-fault RMSE (0.047 m; the capped table
     gave 0.10-0.12 m to every flight of this setting, measured 2026-12-15); 50 ms late, the
-    capped flight (0.119 m, 0.27 m of height lost)."""
+    capped flight (0.119 m, 0.27 m of height lost). Both without the raised rate weight
+    (asymmetry_error 0), which a 50 ms switch would latch (tests/test_trap.py)."""
     import quadftc.simulation as S
+    from quadftc._schema import replace
     from quadftc.control.spinning import SS_LQR
     from quadftc.metrics import N_METRICS
     from quadftc.paths import PaperPath
 
-    scns = envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0], [1])
+    scns = [s.with_(spin=replace(s.spin, asymmetry_error=0.0))
+            for s in envelope_scenarios(PHYSICAL, PaperPath(), [0.0, 0.05], [22.0], [1])]
     now, late = simulate_batch(scns)
     assert now.metrics["rmse_post_fault_m"] < 0.06
     assert not late.metrics["crashed"] and late.metrics["rmse_post_fault_m"] > 0.08

@@ -342,17 +342,18 @@ def trap_rate(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
 
 
 def rate_weight(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
-    """The LQR weight on the body-rate deviation after losing rotor `lost`: cfg.q_rate, or
-    more where the asymmetric window can trap the spin-up, so that a transverse rate of
-    `trap_rate` costs as much as a radian of axis error: max(q_rate, q_axis / w_trap^2)."""
+    """The LQR weight on the unactuated rate (the one the pair's difference does not drive)
+    after losing rotor `lost`, where the asymmetric window can trap the spin-up: a
+    transverse rate of `trap_rate` costs as much as a radian of axis error,
+    max(q_rate, q_axis / w_trap^2); cfg.q_rate where nothing is trapped."""
     w = trap_rate(v, lost, cfg)
     return max(cfg.q_rate, cfg.q_axis / (w * w)) if np.isfinite(w) else cfg.q_rate
 
 
 def trap_window(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float]:
     """The |spins| [rad/s] over which `rate_weight` applies: the span of the coupling windows
-    of v with the moments' error part of `pair_asymmetry` put, half each way, on the moment
-    about the pair's torque axis against that about its line (both signs), BAND_WIDEN wider
+    of v with the moments about the pair's torque axis and about its line each moved by the
+    moments' error part of `pair_asymmetry`, opposite ways (both signs), BAND_WIDEN wider
     each side; (0, 0) where nothing is trapped (`trap_rate` inf)."""
     if not np.isfinite(trap_rate(v, lost, cfg)):
         return 0.0, 0.0
@@ -372,17 +373,16 @@ def trap_window(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float]:
 
 
 def _weights(v: Vehicle, lost: int, cfg: SpinConfig,
-             raised: bool) -> tuple[SpinConfig, float, float]:
-    """cfg with q_rate at `rate_weight`, and the |spins| of `trap_window` where it flies
-    (none unless raised)."""
+             raised: bool) -> tuple[float, float, float]:
+    """(`rate_weight`, and the |spins| of `trap_window` where it flies: none unless raised)."""
     lo, hi = trap_window(v, lost, cfg) if raised else (0.0, -1.0)
-    return dataclasses.replace(cfg, q_rate=rate_weight(v, lost, cfg)), lo, hi
+    return rate_weight(v, lost, cfg), lo, hi
 
 
-def _at(weights: tuple[SpinConfig, float, float], r: float) -> float | None:
+def _at(weights: tuple[float, float, float], r: float) -> float | None:
     """The raised weight on the unactuated rate of the design at spin r, or None."""
-    raised, lo, hi = weights
-    return raised.q_rate if lo <= abs(r) <= hi else None
+    q, lo, hi = weights
+    return q if lo <= abs(r) <= hi else None
 
 
 def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
