@@ -342,10 +342,10 @@ def trap_rate(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
 
 
 def rate_weight(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
-    """The LQR weight on the unactuated rate (the one the pair's difference does not drive)
-    after losing rotor `lost`, where the asymmetric window can trap the spin-up: a
-    transverse rate of `trap_rate` costs as much as a radian of axis error,
-    max(q_rate, q_axis / w_trap^2); cfg.q_rate where nothing is trapped."""
+    """The LQR weight on the body-rate deviation after losing rotor `lost`, where the
+    asymmetric window can trap the spin-up: a transverse rate of `trap_rate` costs as much
+    as a radian of axis error, max(q_rate, q_axis / w_trap^2); cfg.q_rate where nothing is
+    trapped."""
     w = trap_rate(v, lost, cfg)
     return max(cfg.q_rate, cfg.q_axis / (w * w)) if np.isfinite(w) else cfg.q_rate
 
@@ -380,7 +380,7 @@ def _weights(v: Vehicle, lost: int, cfg: SpinConfig,
 
 
 def _at(weights: tuple[float, float, float], r: float) -> float | None:
-    """The raised weight on the unactuated rate of the design at spin r, or None."""
+    """The raised rate weight of the design at spin r, or None."""
     q, lo, hi = weights
     return q if lo <= abs(r) <= hi else None
 
@@ -632,13 +632,10 @@ def reduced_model(v: Vehicle, lost: int, r: float,
     return d.A, d.B
 
 
-def _lqr(d: DesignPoint, cfg: SpinConfig, q_unactuated: float | None = None) -> np.ndarray:
-    """LQR gains of design d; q_unactuated: the weight on the rate the pair's difference does
-    not drive (`_unactuated`), cfg.q_rate on the one it does (both cfg.q_rate if None)."""
-    Q = np.diag([cfg.q_rate, cfg.q_rate, cfg.q_axis, cfg.q_axis] + [cfg.q_input] * d.m)
-    if q_unactuated is not None:
-        u = _unactuated(d)[0]
-        Q[:2, :2] += (q_unactuated - cfg.q_rate) * np.outer(u, u)
+def _lqr(d: DesignPoint, cfg: SpinConfig, q_rate: float | None = None) -> np.ndarray:
+    """LQR gains of design d with cfg's weights (q_rate in place of cfg.q_rate if given)."""
+    q = cfg.q_rate if q_rate is None else q_rate
+    Q = np.diag([q, q, cfg.q_axis, cfg.q_axis] + [cfg.q_input] * d.m)
     Rw = cfg.r_input * np.eye(d.m)
     P = solve_continuous_are(d.A, d.B, Q, Rw)
     return np.linalg.solve(Rw, d.B.T @ P)
@@ -796,7 +793,7 @@ def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> Non
 N_HYP = 7  # inertia hypotheses of the adaptive band, evenly over +-inertia_error
 N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
 BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
-TRAP_LATCH = 1 / 3  # the raised tables fly past this fraction of trap_rate at the switch: the
+TRAP_LATCH = 0.4  # the raised tables fly past this fraction of trap_rate at the switch: the
 # recovery's first swing is 2.5-6 times the transverse rate the switch finds (measured)
 
 
