@@ -170,7 +170,7 @@ def test_without_an_asymmetry_allowance_no_raised_tables_are_packed():
 
 @pytest.mark.parametrize("rate, latched", [(0.3, 0.0), (5.0, 1.0)])
 def test_the_switch_latches_the_raised_tables_only_past_the_level(rate, latched):
-    """spin_control's first tick: a body rate below TRAP_LATCH x trap rate (1.9 rad/s on
+    """spin_control's first tick: a body rate below TRAP_LATCH x trap rate (3.1 rad/s on
     `physical`; an instant switch leaves 0.1-0.5) flies the plain tables, above it the raised
     ones; the x450, with nothing to trap, never latches."""
     from quadftc.paths.evaluate import N_REF
@@ -200,3 +200,37 @@ def test_a_campaign_flight_trapped_in_the_window_flies_with_the_raised_weight(gr
     off = simulate(scn.with_(spin=replace(scn.spin, asymmetry_error=0.0))).metrics
     on = simulate(scn).metrics
     assert off["crashed"] and not on["crashed"]
+
+
+def test_the_raised_tables_give_way_once_the_recovery_is_over():
+    """Latched at the switch (5 rad/s), the raised tables fly while the rates' deviation from
+    the design's stays above the latch level, and give way to the model's once it has stayed
+    below for TRAP_CALM_S (0.5 s), not a tick earlier."""
+    from quadftc.control.spinning import TRAP_CALM_S
+    from quadftc.paths.evaluate import N_REF
+    from quadftc.plant.model import E_P
+
+    eq = recovery_plan(PHYSICAL, 1, CFG).steady
+    sc, dt = pack_spin(PHYSICAL, CFG), 1e-3
+    st = np.zeros(N_SPIN_STATE)
+
+    def tick(p):
+        y = np.zeros(12)
+        y[E_P] = p
+        spin_control(y, np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(), sc, st, dt,
+                     np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(4))
+
+    tick(5.0)
+    assert st[SS_TRAP] == 1.0
+    for _ in range(2000):  # still recovering: the deviation stays past the level
+        tick(5.0)
+    assert st[SS_TRAP] == 1.0
+    calm = int(round(TRAP_CALM_S / dt))
+    for _ in range(calm - 2):
+        tick(0.0)
+    assert st[SS_TRAP] == 1.0
+    for _ in range(3):
+        tick(0.0)
+    assert st[SS_TRAP] == 0.0
+    tick(5.0)  # the latch is the switch's: it does not come back
+    assert st[SS_TRAP] == 0.0
