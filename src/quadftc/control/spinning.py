@@ -282,21 +282,26 @@ def _pair_axes(v: Vehicle, lost: int) -> tuple[np.ndarray, np.ndarray]:
     return e, np.array([-e[1], e[0]])
 
 
-def _coupling_zero(v: Vehicle, lost: int, to: np.ndarray, frm: np.ndarray) -> float:
-    """Spin [rad/s] at which d(rate about `to`)'/d(rate about `frm`) of the rate rows of
-    Eq. (8) vanishes, at the two-rotor hover's net rotor speed (the coupling is affine in r)."""
+def _coupling_zeros(v: Vehicle, lost: int) -> tuple[float, float]:
+    """Spins [rad/s] at which d(rate across)'/d(rate about e) and d(rate about e)'/d(rate
+    across) of the rate rows of Eq. (8) vanish (e the pair's torque axis, across its line),
+    at the two-rotor hover's net rotor speed: each coupling is affine in r."""
+    e, across = _pair_axes(v, lost)
     eq = spinning_equilibrium(v, lost)
     vp = v.pack()
-    c0, c1 = (float(to @ rate_jacobian(v, r, eq.net_rotor_speed, vp) @ frm) for r in (0.0, 1.0))
-    return -c0 / (c1 - c0) if c1 != c0 else np.inf
+    J0, J1 = (rate_jacobian(v, r, eq.net_rotor_speed, vp) for r in (0.0, 1.0))
+    zeros = []
+    for to, frm in ((across, e), (e, across)):
+        c0, c1 = float(to @ J0 @ frm), float(to @ J1 @ frm)
+        zeros.append(-c0 / (c1 - c0) if c1 != c0 else np.inf)
+    return zeros[0], zeros[1]
 
 
 def uncontrollable_spin(v: Vehicle, lost: int) -> float:
     """Spin rate [rad/s] at which the pair's one torque axis loses the other axis: the rate
     about the axis across the pair no longer couples to the rate about the pair's own axis,
     the body's and the rotors' gyroscopic effects cancelling."""
-    e, across = _pair_axes(v, lost)
-    return _coupling_zero(v, lost, across, e)
+    return _coupling_zeros(v, lost)[0]
 
 
 def coupling_window(v: Vehicle, lost: int) -> tuple[float, float]:
@@ -305,9 +310,7 @@ def coupling_window(v: Vehicle, lost: int) -> tuple[float, float]:
     (at r*) where the body's moments about those two axes are equal; between them the free
     transverse motion is a saddle instead of a precession (docs/spinning-flight.md, section
     2, "The asymmetric window")."""
-    e, across = _pair_axes(v, lost)
-    zs = sorted((_coupling_zero(v, lost, across, e), _coupling_zero(v, lost, e, across)),
-                key=abs)
+    zs = sorted(_coupling_zeros(v, lost), key=abs)
     return zs[0], zs[1]
 
 
@@ -323,6 +326,7 @@ def pair_asymmetry(v: Vehicle, lost: int, error: float) -> float:
     return own + error * float(np.hypot(ix, iy)) * abs(e[0] ** 2 - e[1] ** 2)
 
 
+@lru_cache(maxsize=256)
 def trap_rate(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
     """The transverse rate [rad/s] at which a pair asymmetry dI (`pair_asymmetry` with
     cfg.asymmetry_error) brakes the spin-up at r* as hard as the rotors drive it:
@@ -372,16 +376,19 @@ def trap_window(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float]:
     return min(spins) / BAND_WIDEN, max(spins) * BAND_WIDEN
 
 
-def _weights(v: Vehicle, lost: int, cfg: SpinConfig,
-             raised: bool) -> tuple[float, float, float]:
-    """(`rate_weight`, and the |spins| of `trap_window` where it flies: none unless raised)."""
-    lo, hi = trap_window(v, lost, cfg) if raised else (0.0, -1.0)
+Raise = tuple[float, float, float]  # (rate_weight, and the |spins| of trap_window it flies in)
+
+
+def _raise(v: Vehicle, lost: int, cfg: SpinConfig) -> Raise:
+    lo, hi = trap_window(v, lost, cfg)
     return rate_weight(v, lost, cfg), lo, hi
 
 
-def _at(weights: tuple[float, float, float], r: float) -> float | None:
-    """The raised rate weight of the design at spin r, or None."""
-    q, lo, hi = weights
+def _at(raised: Raise | None, r: float) -> float | None:
+    """The raised rate weight of the design at spin r, or None (the model's)."""
+    if raised is None:
+        return None
+    q, lo, hi = raised
     return q if lo <= abs(r) <= hi else None
 
 
@@ -567,6 +574,7 @@ class DesignPoint:
     m: int
 
 
+@lru_cache(maxsize=4096)  # the plain and the raised tables share their design points
 def design_point(v: Vehicle, lost: int, r: float, plan: RecoveryPlan,
                  guess: RelaxedHover | None = None) -> DesignPoint:
     """Linearisation about the relaxed hover frozen at spin r (see the module docstring):
@@ -668,12 +676,11 @@ def _gain_tables(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[
     return _tables(v, lost, cfg)[:4]
 
 
-def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: bool = False) -> tuple[
+def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: Raise | None = None) -> tuple[
         np.ndarray, list[DesignPoint], np.ndarray, np.ndarray, list[DesignPoint | None]]:
     """_gain_tables' four and each grid spin's own design (None where its quasi-equilibrium
     has no solution), for `hypotheses`; raised: the rate weight of `rate_weight` over the
-    trap window."""
-    weights = _weights(v, lost, cfg, raised)
+    trap window (`_raise`), or None."""
     plan = recovery_plan(v, lost, cfg)
     rs = spin_grid(plan)
     points: list[DesignPoint | None] = []
@@ -689,7 +696,7 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: bool = False) -> tup
         guess = d.hover
         own[int(i)] = d
         try:
-            k = _lqr(d, cfg, _at(weights, float(rs[i])))
+            k = _lqr(d, cfg, _at(raised, float(rs[i])))
         except (np.linalg.LinAlgError, ValueError):
             continue  # not stabilisable at this spin rate (see uncontrollable_spin)
         chosen[int(i)] = d
@@ -837,13 +844,12 @@ OM_STEP = 0.05  # relative change of the design's thrusts for c's slope in the r
 
 def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
                points: list[DesignPoint], K_model: np.ndarray,
-               own: list[DesignPoint | None], raised: bool = False) -> Hypotheses:
+               own: list[DesignPoint | None], raised: Raise | None = None) -> Hypotheses:
     """The adaptive band's tables (see SpinConfig.inertia_error): at each two-rotor point of
     the grid, its own design (`_tables`) for each of N_HYP inertia hypotheses, linearised at
     the model's quasi-equilibrium (the hypothesis changes the rate rows of Eq. 8 only). The
     band: the spins between the smallest and largest r* of the hypotheses (where c changes
     sign), BAND_WIDEN wider each side, and only where every hypothesis has a gain."""
-    weights = _weights(v, lost, cfg, raised)
     u, a = np.zeros((N_GRID, 2)), np.zeros((N_GRID, 2))
     c0, dc, ct, cuu, dct, om0, t0 = (np.zeros(N_GRID) for _ in range(7))
     band = np.zeros(N_GRID, dtype=bool)
@@ -857,6 +863,7 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     N = input_basis(v, lost)[:, :1]
     mg = v.mass_kg * v.gravity_m_s2
     cs = np.full((N_GRID, N_HYP), np.nan)
+    rows: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}  # each hypothesis's rate rows
     designs = [d if d is not None and d.m == 1 and p.m == 1 else None
                for d, p in zip(own, points, strict=True)]
     for i, d in enumerate(designs):
@@ -867,7 +874,8 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
         a[i] = ju[:, 0] / np.linalg.norm(ju[:, 0])
         u[i] = (-a[i, 1], a[i, 0])
         for h, vh in enumerate(vhs):
-            cs[i, h] = u[i] @ _rate_rows(vh, w0, f0, N)[0] @ a[i]
+            rows[i, h] = _rate_rows(vh, w0, f0, N)
+            cs[i, h] = u[i] @ rows[i, h][0] @ a[i]
         c0[i], cuu[i] = u[i] @ jw @ a[i], u[i] @ jw @ u[i]
         dc[i] = (cs[i, -1] - cs[i, 0]) / (2.0 * G)
         ct[i] = u[i] @ _rate_rows(v, w0, f0, (f0 / f0.sum())[:, None])[1][:, 0]
@@ -905,12 +913,12 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             continue
         band[i] = True
         w0, f0 = np.array(d.hover.rates), np.array(d.hover.thrusts)
-        for h, vh in enumerate(vhs):
+        for h in range(N_HYP):
             A = d.A.copy()
-            A[:2, :2], A[:2, 4:] = _rate_rows(vh, w0, f0, N)
+            A[:2, :2], A[:2, 4:] = rows[i, h]
             dh = dataclasses.replace(d, A=A)
             try:
-                k = _lqr(dh, cfg, _at(weights, float(rs[i])))[0]
+                k = _lqr(dh, cfg, _at(raised, float(rs[i])))[0]
             except (np.linalg.LinAlgError, ValueError):
                 continue  # not stabilisable: this hypothesis's r*
             if levels is not None and cs[i, h] * c_start[h] > 0.0:
@@ -999,16 +1007,16 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     for lost in range(1, N_ROTORS + 1):
         w = trap_rate(model, lost, cfg)
         out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
-        _pack_block(out, model, lost, cfg, S_BLOCKS + (lost - 1) * N_BLOCK, raised=False)
+        _pack_block(out, model, lost, cfg, S_BLOCKS + (lost - 1) * N_BLOCK, None)
         if np.isfinite(w):
             _pack_block(out, model, lost, cfg, S_BLOCKS + N_RAISED + (lost - 1) * N_BLOCK,
-                        raised=True)
+                        _raise(model, lost, cfg))
     out.flags.writeable = False
     return out
 
 
 def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, base: int,
-                raised: bool) -> None:
+                raised: Raise | None) -> None:
     """One lost rotor's tables into out[base:base + N_BLOCK]: with the raised rate weight
     over the trap window (`rate_weight`, `trap_window`) or without."""
     rs, points, K, dK, own = _tables(model, lost, cfg, raised)
