@@ -56,7 +56,7 @@ from ..plant.model import (
 from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, V_B, V_G, V_M, V_OMAX, Vehicle
 
 N_GRID = 41  # spin-rate grid points of the gain table
-INT_BAND_M = 0.1  # the position integrator runs only within this error [m]
+INT_BAND_M = 0.3  # the position integrator runs only within this error [m] (spinning-flight.md 3)
 N_IN = 2  # inputs of the table: thrust differences (the second unused with two rotors)
 N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
@@ -420,7 +420,9 @@ class SpinConfig:
 
     q_rate [1/(rad/s)^2], q_axis, q_input, r_input: LQR weights on the body-rate deviation
     (p, q), the primary axis error, the thrust differences and their commands (in units of
-    m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID. tilt_max [rad] of the
+    m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID (the default ki is
+    `double_root_ki(kp, kd)`: the integrator as fast as it can be without a complex pole
+    pair, its roots at -1, -1, -2.5 1/s; 0.8 left offsets decaying in 7 s). tilt_max [rad] of the
     commanded thrust direction. spin_limit [rad/s]: the largest body rate the steady spin
     may have (a gyro's range; the opposite rotor is kept to stay within it where physics
     allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
@@ -448,7 +450,7 @@ class SpinConfig:
     r_input: Annotated[float, bounds(gt=0.0, le=1e8)] = 139.0
     kp: Annotated[float, bounds(0.0, 1e3)] = 6.0
     kd: Annotated[float, bounds(0.0, 1e3)] = 4.5
-    ki: Annotated[float, bounds(0.0, 1e3)] = 0.8
+    ki: Annotated[float, bounds(0.0, 1e3)] = 2.5  # = double_root_ki(6.0, 4.5)
     tilt_max: Annotated[float, bounds(0.0, 1.5)] = 0.8
     spin_limit: Annotated[float, bounds(gt=0.0, le=1e4)] = 0.9 * np.radians(2000.0)
     boost: Annotated[float, bounds(0.0, 1.0)] = 0.8
@@ -458,6 +460,32 @@ class SpinConfig:
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
+
+
+def double_root_ki(kp: float, kd: float) -> float:
+    """The integral gain [1/s^3] that gives the position loop's characteristic polynomial
+    s^3 + kd s^2 + kp s + ki a double root: of the real-rooted choices, the one whose slowest
+    root is fastest (an integrator removes a constant force's offset at that rate). kp
+    [1/s^2], kd [1/s], kd^2 >= 3 kp (else no ki puts all three roots on the real axis)."""
+    disc = kd * kd - 3.0 * kp
+    if disc < 0.0:
+        raise ValueError(f"kd^2 = {kd * kd:g} < 3 kp = {3.0 * kp:g}: no real double root")
+    a = (kd - np.sqrt(disc)) / 3.0  # (s + a)^2 (s + b): kd = 2a + b, kp = a^2 + 2ab
+    return float(a * a * (kd - 2.0 * a))
+
+
+def loop_rate(kp: float, kd: float, ki: float) -> float:
+    """The slowest decay rate [1/s] of the position loop s^3 + kd s^2 + kp s + ki (its
+    roots' largest real part, negated; 0 if the loop does not decay)."""
+    return max(0.0, -float(np.max(np.roots([1.0, kd, kp, ki]).real)))
+
+
+def vertical_integrator_start(cfg: SpinConfig) -> float:
+    """Time after the switch [s] from which the vertical position integrator runs: the boost
+    window plus one time constant of the slowest root (the climb the boost causes is not a
+    force to learn; integrated, the study's height lost went 0.051-0.053 -> 0.069-0.082 m)."""
+    rate = loop_rate(cfg.kp, cfg.kd, cfg.ki)
+    return cfg.boost_time + (1.0 / rate if rate > 0.0 else np.inf)
 
 
 HEADROOM = 0.9  # a rotor of the steady spin may run up to this fraction of its maximum
@@ -972,7 +1000,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # (4 x N_IN), and per grid point a row of G_* values.
 (S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
  S_THRUST_USE, S_INERTIA_ERR) = range(10)
-S_TRAP = 10  # per lost rotor: the body rate [rad/s] at the switch past which the raised
+S_INT_Z = 10  # time since the switch [s] from which the vertical integrator runs
+S_TRAP = 11  # per lost rotor: the body rate [rad/s] at the switch past which the raised
 # tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
 S_BLOCKS = S_TRAP + N_ROTORS
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
@@ -1004,6 +1033,7 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
+    out[S_INT_Z] = vertical_integrator_start(cfg)
     for lost in range(1, N_ROTORS + 1):
         w = trap_rate(model, lost, cfg)
         out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
@@ -1163,7 +1193,9 @@ def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         st[SS_PD + i] = pd
         st[SS_PDD + i] = pd_dot
         e = pd - pos[i]
-        if abs(e) < INT_BAND_M:  # conditional integration: no wind-up in the transient
+        # Conditional integration: not past the band (the transient), nor vertically while
+        # the boost's climb (the controller's own doing) lasts.
+        if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
             st[SS_INT + i] = min(1.0, max(-1.0, st[SS_INT + i] + dt * e))
         a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
         if i == 0:

@@ -1,0 +1,99 @@
+"""The spinning controller's position loop: its integral gain rule and what the integrator
+removes (a constant force the model does not know)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from quadftc import PATH_NAMES, Fault, SpinConfig, preset, simulate
+from quadftc._schema import replace
+from quadftc.control.gains import mssc_gains
+from quadftc.control.spinning import double_root_ki, loop_rate, vertical_integrator_start
+from quadftc.plant.disturbances import WindConfig
+from quadftc.simulation import LOG_COLUMNS
+from quadftc.studies.scenarios import PHYSICAL_STUDY
+
+COL = {c: k for k, c in enumerate(LOG_COLUMNS)}
+
+
+def _roots(kp, kd, ki):
+    return np.sort_complex(np.roots([1.0, kd, kp, ki]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(kp=st.floats(0.5, 50.0), ratio=st.floats(1.05, 4.0))
+def test_double_root_ki_puts_two_roots_together_on_the_real_axis(kp, ratio):
+    kd = float(np.sqrt(3.0 * kp * ratio))  # kd^2 > 3 kp
+    ki = double_root_ki(kp, kd)
+    r = _roots(kp, kd, ki)
+    scale = kd
+    assert np.all(np.abs(r.imag) < 1e-4 * scale) and np.all(r.real < 0.0)
+    gaps = np.abs(np.diff(np.sort(r.real)))
+    assert gaps.min() < 1e-4 * scale  # a double root
+    # Of the real-rooted gains it has the fastest slowest root: a little more ki leaves the
+    # real axis, a little less slows the slowest root.
+    assert np.abs(_roots(kp, kd, ki * 1.01).imag).max() > 1e-3 * scale
+    assert loop_rate(kp, kd, ki * 0.99) < loop_rate(kp, kd, ki)
+
+
+def test_default_gains_give_roots_at_one_one_and_two_and_a_half():
+    cfg = SpinConfig()
+    assert cfg.ki == pytest.approx(double_root_ki(cfg.kp, cfg.kd), rel=1e-12)
+    # (s + 1)^2 (s + 2.5) = s^3 + 4.5 s^2 + 6 s + 2.5
+    assert (cfg.kp, cfg.kd, cfg.ki) == (6.0, 4.5, 2.5)
+    assert loop_rate(cfg.kp, cfg.kd, cfg.ki) == pytest.approx(1.0, abs=1e-6)
+    assert vertical_integrator_start(cfg) == pytest.approx(cfg.boost_time + 1.0, abs=1e-6)
+
+
+def test_double_root_ki_rejects_an_underdamped_pd_naming_it():
+    with pytest.raises(ValueError, match="kd\\^2 = 4 < 3 kp = 18"):
+        double_root_ki(6.0, 2.0)
+
+
+def test_a_loop_without_integrator_never_starts_the_vertical_one():
+    assert loop_rate(6.0, 4.5, 0.0) == 0.0
+    assert vertical_integrator_start(replace(SpinConfig(), ki=0.0)) == np.inf
+
+
+def _offset(name: str, disturb: str, ki: float | None = None) -> tuple[float, float]:
+    """Mean position error [m] 5-8 s and 12-15 s after a loss at 12 s in a hover, with a
+    constant force the controller's model lacks: the plant's thrust 10 % low (vertical) or a
+    3 m/s mean wind (horizontal, along x)."""
+    v = preset(name)
+    scn = PHYSICAL_STUDY.with_(plant=v, model=v, mssc=mssc_gains(v), path=PATH_NAMES["hover"],
+                               duration=27.0, log_every=1, faults=Fault(1, 12.0))
+    if ki is not None:
+        scn = scn.with_(spin=replace(scn.spin, ki=ki))
+    if disturb == "thrust":
+        scn = scn.with_(plant=replace(v, thrust_coefficient=0.9 * v.thrust_coefficient))
+        axis = "z"
+    else:
+        scn = scn.with_(wind=WindConfig(mean_speed_m_s=3.0))
+        axis = "x"
+    res = simulate(scn)
+    assert not res.metrics["crashed"]
+    log = res.log
+    err = log[:, COL[f"{axis}_m"]] - log[:, COL[f"{axis}_ref_m"]]
+    t = log[:, 0] - 12.0
+    return (float(abs(err[(t > 5.0) & (t < 8.0)].mean())),
+            float(abs(err[(t > 12.0) & (t < 15.0)].mean())))
+
+
+@pytest.mark.parametrize("name", ["physical", "x450"])
+@pytest.mark.parametrize("disturb", ["thrust", "wind"])
+def test_the_integrator_removes_a_constant_force_in_spinning_flight(name, disturb):
+    """Without integration a 10 % thrust shortfall leaves 0.17-0.20 m of height offset
+    (0.98 m/s^2 / kp; measured with the integrator confined to 0.1 m, before 2026-12-21) and
+    a 3 m/s wind 0.16 m on the x450. Measured with the rule: at most 0.027 m 5-8 s after the
+    loss, at most 0.0013 m 12-15 s after; with the old ki = 0.8, 0.04-0.19 and 0.014-0.099 m."""
+    early, late = _offset(name, disturb)
+    assert early < 0.04
+    assert late < 0.005
+
+
+def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds():
+    """The same flight with ki = 0.8 (roots -0.15, -2.2 +- 0.9j): the offset decays in 7 s, so
+    the bound above is the rule's doing and not the loop's proportional part."""
+    early, late = _offset("physical", "thrust", ki=0.8)
+    assert early > 0.1 and late > 0.02
