@@ -86,9 +86,12 @@ def test_the_integrator_removes_a_constant_force_in_spinning_flight(name, distur
     """Without integration a 10 % thrust shortfall leaves 0.17-0.20 m of height offset
     (0.98 m/s^2 / kp; measured with the integrator confined to 0.1 m, before 2026-12-21) and
     a 3 m/s wind 0.16 m on the x450. Measured with the rule: at most 0.027 m 5-8 s after the
-    loss, at most 0.0013 m 12-15 s after; with the old ki = 0.8, 0.04-0.19 and 0.014-0.099 m."""
+    loss (the wind's at most 0.0045 m), at most 0.0013 m 12-15 s after; with the old ki =
+    0.8, 0.04-0.19 and 0.014-0.099 m."""
     early, late = _offset(name, disturb)
-    assert early < 0.04
+    # The horizontal integrators run from the switch: made to wait like the vertical one,
+    # the wind's offset 5-8 s after was 0.010-0.018 m.
+    assert early < (0.04 if disturb == "thrust" else 0.008)
     assert late < 0.005
 
 
