@@ -421,8 +421,9 @@ class SpinConfig:
     q_rate [1/(rad/s)^2], q_axis, q_input, r_input: LQR weights on the body-rate deviation
     (p, q), the primary axis error, the thrust differences and their commands (in units of
     m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID (the default ki is
-    `double_root_ki(kp, kd)`: the integrator as fast as it can be without a complex pole
-    pair, its roots at -1, -1, -2.5 1/s; 0.8 left offsets decaying in 7 s). tilt_max [rad] of the
+    `double_root_ki` of the default kp and kd: the integrator as fast as it can be without a
+    complex pole pair, roots at -1, -1, -2.5 1/s; whoever changes kp or kd sets ki with
+    them). tilt_max [rad] of the
     commanded thrust direction. spin_limit [rad/s]: the largest body rate the steady spin
     may have (a gyro's range; the opposite rotor is kept to stay within it where physics
     allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
