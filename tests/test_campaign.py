@@ -95,6 +95,7 @@ def test_valid_spec_groups_and_chunks():
      "pairs[0].spin.inertia_error"),
     (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\ninertia_eror = 0.1"),
      "pairs[0].spin.inertia_eror"),
+    (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\nki = 30.0"), "ki=30"),
 ])
 def test_spec_errors_name_key_and_value(change, needle):
     with pytest.raises(SpecError) as e:

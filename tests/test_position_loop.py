@@ -51,6 +51,14 @@ def test_double_root_ki_rejects_an_underdamped_pd_naming_it():
         double_root_ki(6.0, 2.0)
 
 
+@pytest.mark.parametrize("ki", [27.0, 30.0])
+def test_an_unstable_position_loop_is_refused_naming_it(ki):
+    # Routh: ki < kp kd = 27 for the defaults; at 27 a root pair sits on the imaginary axis.
+    assert loop_rate(6.0, 4.5, 26.9) > 0.0 and loop_rate(6.0, 4.5, 27.1) == 0.0
+    with pytest.raises(ValueError, match=f"ki={ki:g} must be below kp\\*kd=27"):
+        SpinConfig(ki=ki)
+
+
 def test_a_loop_without_integrator_never_starts_the_vertical_one():
     assert loop_rate(6.0, 4.5, 0.0) == 0.0
     assert vertical_integrator_start(replace(SpinConfig(), ki=0.0)) == np.inf

@@ -32,7 +32,7 @@ from scipy.linalg import solve_continuous_are
 from scipy.optimize import minimize
 
 from .._jit import jit_inline
-from .._schema import PhysicsWarning, bounds, frozen
+from .._schema import InputError, PhysicsWarning, bounds, frozen
 from ..paths.evaluate import REF_POS
 from ..plant.model import (
     E_P,
@@ -461,6 +461,13 @@ class SpinConfig:
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
+
+    def __post_init__(self) -> None:
+        # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
+        # ki > 0 and ki < kp kd (ki = 0: no integrator, the PD part alone).
+        if self.ki > 0.0 and not self.ki < self.kp * self.kd:
+            raise InputError(f"SpinConfig ki={self.ki:g} must be below kp*kd="
+                             f"{self.kp * self.kd:g}: the position loop would be unstable")
 
 
 def double_root_ki(kp: float, kd: float) -> float:
