@@ -414,6 +414,21 @@ def rate_jacobian(v: Vehicle, r: float, om: float, vp: np.ndarray | None = None,
 Weight = Annotated[float, bounds(0.0, 1e8)]
 
 
+POS_KP, POS_KD = 6.0, 4.5  # the position PID's default kp [1/s^2] and kd [1/s]
+
+
+def double_root_ki(kp: float, kd: float) -> float:
+    """The integral gain [1/s^3] that gives the position loop's characteristic polynomial
+    s^3 + kd s^2 + kp s + ki a double root: of the real-rooted choices, the one whose slowest
+    root is fastest (an integrator removes a constant force's offset at that rate). kp
+    [1/s^2], kd [1/s], kd^2 >= 3 kp (else no ki puts all three roots on the real axis)."""
+    disc = kd * kd - 3.0 * kp
+    if disc < 0.0:
+        raise ValueError(f"kd^2 = {kd * kd:g} < 3 kp = {3.0 * kp:g}: no real double root")
+    a = (kd - np.sqrt(disc)) / 3.0  # (s + a)^2 (s + b): kd = 2a + b, kp = a^2 + 2ab
+    return float(a * a * (kd - 2.0 * a))
+
+
 @frozen
 class SpinConfig:
     """Gains of the spinning controller.
@@ -449,9 +464,9 @@ class SpinConfig:
     q_axis: Weight = 700.0
     q_input: Weight = 0.0556
     r_input: Annotated[float, bounds(gt=0.0, le=1e8)] = 139.0
-    kp: Annotated[float, bounds(0.0, 1e3)] = 6.0
-    kd: Annotated[float, bounds(0.0, 1e3)] = 4.5
-    ki: Annotated[float, bounds(0.0, 1e3)] = 2.5  # = double_root_ki(6.0, 4.5)
+    kp: Annotated[float, bounds(0.0, 1e3)] = POS_KP
+    kd: Annotated[float, bounds(0.0, 1e3)] = POS_KD
+    ki: Annotated[float, bounds(0.0, 1e3)] = double_root_ki(POS_KP, POS_KD)  # 2.5
     tilt_max: Annotated[float, bounds(0.0, 1.5)] = 0.8
     spin_limit: Annotated[float, bounds(gt=0.0, le=1e4)] = 0.9 * np.radians(2000.0)
     boost: Annotated[float, bounds(0.0, 1.0)] = 0.8
@@ -468,18 +483,6 @@ class SpinConfig:
         if self.ki > 0.0 and not self.ki < self.kp * self.kd:
             raise InputError(f"SpinConfig ki={self.ki:g} must be below kp*kd="
                              f"{self.kp * self.kd:g}: the position loop would be unstable")
-
-
-def double_root_ki(kp: float, kd: float) -> float:
-    """The integral gain [1/s^3] that gives the position loop's characteristic polynomial
-    s^3 + kd s^2 + kp s + ki a double root: of the real-rooted choices, the one whose slowest
-    root is fastest (an integrator removes a constant force's offset at that rate). kp
-    [1/s^2], kd [1/s], kd^2 >= 3 kp (else no ki puts all three roots on the real axis)."""
-    disc = kd * kd - 3.0 * kp
-    if disc < 0.0:
-        raise ValueError(f"kd^2 = {kd * kd:g} < 3 kp = {3.0 * kp:g}: no real double root")
-    a = (kd - np.sqrt(disc)) / 3.0  # (s + a)^2 (s + b): kd = 2a + b, kp = a^2 + 2ab
-    return float(a * a * (kd - 2.0 * a))
 
 
 def loop_rate(kp: float, kd: float, ki: float) -> float:
