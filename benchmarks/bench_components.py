@@ -83,12 +83,13 @@ def _reference(pa, ref, n):
 
 
 @njit
-def _controller(y, rotor, vp, cc, cs, ref, R, W, wk, u, om, A, n):
+def _controller(y, rotor, innov, vp, cc, cs, ref, R, W, wk, u, om, A, n):
     y, rotor, vp, cc, cs = borrowed(y), borrowed(rotor), borrowed(vp), borrowed(cc), borrowed(cs)
+    innov = borrowed(innov)
     ref, R, W, wk, u, om, A = borrowed(ref), borrowed(R), borrowed(W), borrowed(wk), \
         borrowed(u), borrowed(om), borrowed(A)
     for _ in range(n):
-        mssc_control(y, ref, rotor, vp, cc, cs, DT, R, W, wk, u)
+        mssc_control(y, ref, rotor, innov, True, vp, cc, cs, DT, R, W, wk, u)
         allocate(A, 0, u, vp, om)
     return om[0]
 
@@ -133,7 +134,7 @@ def main() -> None:
         "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), rotor.copy(), np.ones(N_ROTORS),
                                           z3.copy(), p.plant, TICKS),
         "controller (MSSC + allocation)": _ms(
-            _controller, y.copy(), rotor, p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)),
+            _controller, y.copy(), rotor, ost[OS_INNOV:OS_INNOV + 3].copy(), p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)),
             np.zeros((3, 3)), np.zeros(N_WORK), np.zeros(4), np.zeros(N_ROTORS),
             allocation_tables(p.model), TICKS),
         "observer": _ms(_observer, ost.copy(), y.copy(), rotor, p.model, p.observer, TICKS),
