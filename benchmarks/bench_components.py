@@ -24,7 +24,7 @@ from quadftc.fdi.observer import OS_INNOV, OS_MODEL_ACC, observer_step
 from quadftc.metrics import N_METRICS, metrics_update
 from quadftc.paths import reference
 from quadftc.paths.evaluate import N_REF
-from quadftc.plant.model import NX, X_ROTOR, rk4_step
+from quadftc.plant.model import N_ATT, NX, X_ROTOR, rk4_step
 from quadftc.plant.sensors import measure
 from quadftc.plant.vehicle import N_ROTORS
 
@@ -51,10 +51,11 @@ def _sensors(x, sc, R, y, rng, bias, n):
 
 
 @njit
-def _observer(ost, y, om, vp, oc, n):
+def _observer(ost, y, att, om, vp, oc, n):
     ost, y, om, vp, oc = borrowed(ost), borrowed(y), borrowed(om), borrowed(vp), borrowed(oc)
+    att = borrowed(att)
     for _ in range(n):
-        observer_step(ost, y, om, vp, oc, DT)
+        observer_step(ost, y, att, om, vp, oc, DT)
     return ost[0]
 
 
@@ -83,13 +84,13 @@ def _reference(pa, ref, n):
 
 
 @njit
-def _controller(y, rotor, innov, vp, cc, cs, ref, R, W, wk, u, om, A, n):
+def _controller(y, att, rotor, innov, vp, cc, cs, ref, R, W, wk, u, om, A, n):
     y, rotor, vp, cc, cs = borrowed(y), borrowed(rotor), borrowed(vp), borrowed(cc), borrowed(cs)
-    innov = borrowed(innov)
+    innov, att = borrowed(innov), borrowed(att)
     ref, R, W, wk, u, om, A = borrowed(ref), borrowed(R), borrowed(W), borrowed(wk), \
         borrowed(u), borrowed(om), borrowed(A)
     for _ in range(n):
-        mssc_control(y, ref, rotor, innov, True, vp, cc, cs, DT, R, W, wk, u)
+        mssc_control(y, att, ref, rotor, innov, True, vp, cc, cs, DT, R, W, wk, u)
         allocate(A, 0, u, vp, om)
     return om[0]
 
@@ -127,6 +128,7 @@ def main() -> None:
     ds = st[S.C_DS:S.C_SS]
     cs = st[S.C_CS:S.C_PS]
     rotor = x[X_ROTOR:X_ROTOR + N_ROTORS].copy()
+    att = st[S.C_ATT:S.C_ATT + N_ATT]
     ref = np.zeros(N_REF)
     reference(p.path, 5.0, ref)
     z3 = np.zeros(3)
@@ -134,10 +136,11 @@ def main() -> None:
         "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), rotor.copy(), np.ones(N_ROTORS),
                                           z3.copy(), p.plant, TICKS),
         "controller (MSSC + allocation)": _ms(
-            _controller, y.copy(), rotor, ost[OS_INNOV:OS_INNOV + 3].copy(), p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)),
-            np.zeros((3, 3)), np.zeros(N_WORK), np.zeros(4), np.zeros(N_ROTORS),
-            allocation_tables(p.model), TICKS),
-        "observer": _ms(_observer, ost.copy(), y.copy(), rotor, p.model, p.observer, TICKS),
+            _controller, y.copy(), att.copy(), rotor, ost[OS_INNOV:OS_INNOV + 3].copy(),
+            p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(N_WORK),
+            np.zeros(4), np.zeros(N_ROTORS), allocation_tables(p.model), TICKS),
+        "observer": _ms(_observer, ost.copy(), y.copy(), att.copy(), rotor, p.model, p.observer,
+                        TICKS),
         "detector (estimate, filter, test)": _ms(_detector, ds.copy(), ost.copy(), rotor,
                                                  p.model, p.detector, z3.copy(), z3.copy(),
                                                  TICKS),

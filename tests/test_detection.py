@@ -52,7 +52,7 @@ from quadftc.fdi.detection import (
     start_onset,
 )
 from quadftc.fdi.observer import N_OBS_STATE, OS_X, observer_init, observer_step
-from quadftc.plant.model import E_PHI, E_Z
+from quadftc.plant.model import E_PHI, E_PSI, E_THETA, E_Z, N_ATT, euler_trig
 from quadftc.plant.vehicle import V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
@@ -298,11 +298,13 @@ def test_observer_converges_in_hover(kind):
     w = PAPER.hover_speeds
     ost = np.zeros(N_OBS_STATE)
     observer_init(y, w, vp, 1e-3, ost)
+    att = np.zeros(N_ATT)
+    euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], att)
     ost[OS_X + E_PHI] += 0.1  # start wrong
     ost[OS_X + E_Z] += 0.2
     errs = []
     for _ in range(1000):
-        observer_step(ost, y, w, vp, oc, 1e-3)
+        observer_step(ost, y, att, w, vp, oc, 1e-3)
         errs.append(np.abs(ost[OS_X:OS_X + 12] - y).max())
     assert errs[-1] < 1e-3 * 0.2  # exp(-10 1/s x 1 s) of 0.2 is 9e-6
     assert errs[100] < errs[10] < errs[0]

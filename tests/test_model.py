@@ -18,12 +18,14 @@ from quadftc.plant.model import (
     E_X,
     E_Y,
     E_Z,
+    N_ATT,
     NX,
     X_QUAT,
     X_RATE,
     X_ROTOR,
     euler_f_plus_gu,
     euler_matrices,
+    euler_trig,
     inputs_of,
     plant_deriv,
     quat_to_euler,
@@ -300,7 +302,9 @@ def test_rk4_error_shrinks_16x_when_step_halves():
 
 def rk4_euler(xe, u, om, vp, dt):
     def f(z):
-        return np.array(euler_f_plus_gu(z, 0, *u, om, vp))
+        att = np.zeros(N_ATT)
+        euler_trig(z[E_PHI], z[E_THETA], z[E_PSI], att)
+        return np.array(euler_f_plus_gu(z, 0, att, *u, om, vp))
 
     k1 = f(xe)
     k2 = f(xe + 0.5 * dt * k1)

@@ -375,3 +375,36 @@ def test_tracking_forms_desired_angle_rates_are_the_derivative_of_eq29_along_the
     _desired_angle_rates(y, ref, R0, wk, np.zeros(N_MSSC_STATE), ux, uy, th, 0.05, 1e-3,
                          True, g)
     assert wk[W_X1D_DOT + 3:W_X1D_DOT + 5] == pytest.approx(want, rel=1e-7)
+
+
+@pytest.mark.parametrize("kind", ["theorem1", "luenberger"])
+def test_the_loops_attitude_trig_is_that_of_the_measurement_the_controller_reads(kind):
+    """The loop computes the sensed attitude's sines and cosines once a tick for the controller
+    and the observer (C_ATT, OS_ATT_Y). Stopped after any tick, both hold exactly euler_trig
+    of the measurement in the loop's state: a stale copy would be the previous tick's, off
+    by the attitude's motion over 1 ms (noise on, so it moves every tick)."""
+    import quadftc.simulation as S
+    from quadftc import ObserverConfig
+    from quadftc.fdi.observer import OS_ATT_Y, OS_Y
+    from quadftc.plant.model import E_PHI, E_PSI, E_THETA, N_ATT, euler_trig
+
+    scn = PHYSICAL_STUDY.with_(observer=ObserverConfig(kind=kind), log_every=0)
+    p, rng = scn.pack(), scn.rng()
+    st, mt = np.zeros(S.N_CORE), np.zeros(N_METRICS)
+    S.core_init(p.plant, p.model, p.faults, p.sensors, p.observer, p.run, p.wind, rng, st, mt)
+    moved = 0.0
+    for n in (1, 7, 500):
+        before = st[S.C_ATT:S.C_ATT + N_ATT].copy()
+        S.core_advance(p.plant, p.model, p.faults, p.sensors, p.observer, p.detector, p.mssc,
+                       p.pid, p.spin, p.wind, p.supervisor, p.run, p.path, rng, st, np.int64(n),
+                       np.int64(S.SOURCE_BUILTIN), np.zeros(4),
+                       np.zeros((1, len(S.LOG_COLUMNS))), mt)
+        y = st[S.C_Y:S.C_Y + 12]
+        expect = np.zeros(N_ATT)
+        euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], expect)
+        np.testing.assert_array_equal(st[S.C_ATT:S.C_ATT + N_ATT], expect)
+        ost = st[S.C_OST:S.C_DS]
+        np.testing.assert_array_equal(ost[OS_Y:OS_Y + 12], y)
+        np.testing.assert_array_equal(ost[OS_ATT_Y:OS_ATT_Y + N_ATT], expect)
+        moved = max(moved, float(np.abs(expect - before).max()))
+    assert moved > 1e-4  # the noise (0.002 rad) moves the trig between the checks

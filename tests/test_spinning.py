@@ -24,7 +24,15 @@ from quadftc.control.spinning import (
     relaxed_hover,
     uncontrollable_spin,
 )
-from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv, rotation_matrix
+from quadftc.plant.model import (
+    NX,
+    X_QUAT,
+    X_RATE,
+    X_ROTOR,
+    attitude_trig,
+    plant_deriv,
+    rotation_matrix,
+)
 from quadftc.studies.envelope import envelope_scenarios
 from quadftc.studies.scenarios import PHYSICAL_STUDY
 
@@ -302,7 +310,7 @@ def _spin_command(v, cfg, lost, e, ez=0.0):
     ref = np.zeros(N_REF)
     ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2] = 0.8 * e, 0.6 * e, ez
     out = np.zeros(4)
-    spin_control(y, ref, lost, np.array(eq.speeds), v.pack(), pack_spin(v, cfg),
+    spin_control(y, attitude_trig(y), ref, lost, np.array(eq.speeds), v.pack(), pack_spin(v, cfg),
                  np.zeros(N_SPIN_STATE), 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), out)
     return out
 
@@ -422,7 +430,7 @@ def test_switch_with_little_rate_lifts_the_cap(scale, lqr):
     true_euler_state(_state_at(eq), np.zeros((3, 3)), y)
     y[E_Q] += scale * limit
     st = np.zeros(N_SPIN_STATE)
-    spin_control(y, np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(),
+    spin_control(y, attitude_trig(y), np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(),
                  pack_spin(PHYSICAL, cfg), st, 1e-3, np.zeros((3, 3)), np.zeros((3, 3)),
                  np.zeros(4))
     assert 0.2 < limit < 2.0  # rad/s: between an instant switch's and a 25 ms one's

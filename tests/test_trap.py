@@ -30,7 +30,7 @@ from quadftc.control.spinning import (
     trap_window,
     uncontrollable_spin,
 )
-from quadftc.plant.model import rate_model
+from quadftc.plant.model import attitude_trig, rate_model
 
 PHYSICAL = preset("physical")
 X450 = preset("x450")
@@ -181,7 +181,8 @@ def test_the_switch_latches_the_raised_tables_only_past_the_level(rate, latched)
         y[E_P] = rate
         st = np.zeros(N_SPIN_STATE)
         eq = recovery_plan(v, 1, CFG).steady
-        spin_control(y, np.zeros(N_REF), 1, np.array(eq.speeds), v.pack(), pack_spin(v, CFG),
+        att = attitude_trig(y)
+        spin_control(y, att, np.zeros(N_REF), 1, np.array(eq.speeds), v.pack(), pack_spin(v, CFG),
                      st, 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(4))
         assert st[SS_TRAP] == expect
 
@@ -217,7 +218,8 @@ def test_the_raised_tables_give_way_once_the_recovery_is_over():
     def tick(p):
         y = np.zeros(12)
         y[E_P] = p
-        spin_control(y, np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(), sc, st, dt,
+        att = attitude_trig(y)
+        spin_control(y, att, np.zeros(N_REF), 1, np.array(eq.speeds), PHYSICAL.pack(), sc, st, dt,
                      np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(4))
 
     tick(5.0)

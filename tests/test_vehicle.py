@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from quadftc import PRESET_NAMES, InputError, PhysicsWarning, Rotor, Vehicle, load_vehicle, preset
+from quadftc.plant.model import attitude_trig
 from quadftc.plant.vehicle import allocation_tables, parse_vehicle
 
 PAPER = preset("paper")
@@ -231,7 +232,8 @@ def test_pid_fail_safe_gives_the_pair_the_thrust_and_axis_torque_it_asks(lost):
     y[6], y[7], y[8], y[9] = phi, p, theta, q  # E_PHI, E_P, E_THETA, E_Q
     ref = np.zeros(N_REF)
     out, u = np.zeros(4), np.zeros(4)
-    pid_control(y, ref, lost, vp, cfg.pack(), np.zeros(N_PID_STATE), 1e-3, np.zeros((3, 3)),
+    att = attitude_trig(y)
+    pid_control(y, att, ref, lost, vp, cfg.pack(), np.zeros(N_PID_STATE), 1e-3, np.zeros((3, 3)),
                 np.zeros((3, 3)), out, u)
     opposite = {1: 2, 2: 1, 3: 4, 4: 3}[lost]  # PX4 order: 1-2 and 3-4 are diagonals
     assert out[lost - 1] == 0.0 and out[opposite - 1] == 0.0
@@ -262,7 +264,8 @@ def test_pid_altitude_loop_uses_its_own_gains():
     y[4] = 0.8  # E_Z
     ref[REF_POS + 2] = 1.0
     out, u, dt = np.zeros(4), np.zeros(4), 1e-3
-    pid_control(y, ref, 0, v.pack(), cfg.pack(), np.zeros(N_PID_STATE), dt, np.zeros((3, 3)),
+    att = attitude_trig(y)
+    pid_control(y, att, ref, 0, v.pack(), cfg.pack(), np.zeros(N_PID_STATE), dt, np.zeros((3, 3)),
                 np.zeros((3, 3)), out, u)
     e = 0.2
     want = v.mass_kg * (v.gravity_m_s2 + cfg.kp_z * e + cfg.ki_z * dt * e)

@@ -113,9 +113,11 @@ from .plant.faults import N_FAULT_STATE, Fault, fault_step, first_fault, pack_fa
 from .plant.model import (
     E_P,
     E_PHI,
+    E_PSI,
     E_Q,
     E_R,
     E_THETA,
+    N_ATT,
     NE,
     NX,
     X_POS,
@@ -124,6 +126,7 @@ from .plant.model import (
     X_ROTOR,
     X_VEL,
     body_z,
+    euler_trig,
     ground_support,
     inputs_of,
     quat_to_euler,
@@ -361,7 +364,8 @@ C_WIND = C_GUST + 3
 C_CMD = C_WIND + 3
 C_EFF = C_CMD + N_ROTORS
 C_U = C_EFF + N_ROTORS
-N_CORE = C_U + 4
+C_ATT = C_U + 4  # the measurement's attitude trig (euler_trig), for controller and observer
+N_CORE = C_ATT + N_ATT
 # Where the rotor speed commands of a tick come from (core_advance's source).
 SOURCE_BUILTIN, SOURCE_ROTORS, SOURCE_RATES = 0, 1, 2
 
@@ -387,6 +391,7 @@ def core_init(plant, model, fault, sens, obs, run, wind_cfg, rng, st, mt):
     st[LS_WINDY] = 1.0 if windy else 0.0
     R = np.zeros((3, 3))
     measure(x, sens, R, y, rng, st[C_BIAS:C_BIAS + 3])
+    euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], st[C_ATT:C_ATT + N_ATT])
     cmd = st[C_CMD:C_CMD + N_ROTORS]
     for i in range(N_ROTORS):
         cmd[i] = x[X_ROTOR + i]
@@ -418,10 +423,11 @@ def rate_loop(y, action, model, gain, A, mode, u, out):
 
 
 @jit_inline
-def control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, pid_c, spin_c,
-                 scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw):
+def control_tick(source, action, y, att, ref, mode, rotor_est, innov, model, mssc_c, pid_c,
+                 spin_c, scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw):
     """The rotor speed commands omega_raw [rad/s] and inputs u of one tick: from the action
-    (source SOURCE_ROTORS, SOURCE_RATES) or the scenario's controller for the mode."""
+    (source SOURCE_ROTORS, SOURCE_RATES) or the scenario's controller for the mode; att: y's
+    attitude trig (euler_trig)."""
     if source == SOURCE_ROTORS:
         for i in range(N_ROTORS):
             omega_raw[i] = action[i]
@@ -430,11 +436,11 @@ def control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, 
     elif source == SOURCE_RATES:
         rate_loop(y, action, model, mssc_c[C_K2], A, mode, u, omega_raw)
     elif scheme == SCHEME_SPIN and is_lost_mode(mode):
-        spin_control(y, ref, mode, rotor_est, model, spin_c, sst, dt, R, W, omega_raw)
+        spin_control(y, att, ref, mode, rotor_est, model, spin_c, sst, dt, R, W, omega_raw)
         u[0], u[1], u[2], u[3], _ = inputs_of(omega_raw[0], omega_raw[1], omega_raw[2],
                                               omega_raw[3], model)
     elif scheme == SCHEME_PID:
-        pid_control(y, ref, mode, model, pid_c, ps, dt, R, W, omega_raw, u)
+        pid_control(y, att, ref, mode, model, pid_c, ps, dt, R, W, omega_raw, u)
         if mode == MODE_NOMINAL:
             allocate(A, TABLE_NOMINAL, u, model, omega_raw)
         else:
@@ -442,7 +448,8 @@ def control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, 
                                                   omega_raw[2], omega_raw[3], model)
     else:
         nominal = mode == MODE_NOMINAL
-        mssc_control(y, ref, rotor_est, innov, nominal, model, mssc_c, cs, dt, R, W, wk, u)
+        mssc_control(y, att, ref, rotor_est, innov, nominal, model, mssc_c, cs, dt, R, W, wk,
+                     u)
         table = TABLE_REWEIGHTED if mode > MODE_PARTIAL else mode
         if mssc_c[C_INC_TAU] > 0.0:  # yaw last in every mode (the lost ones have no yaw)
             allocate_yaw_last(A, table, u, model, omega_raw)
@@ -462,8 +469,10 @@ def policy_control(y, ref, mode, rotor_est, innov, loss_avg, model, mssc_c, pid_
     R = np.zeros((3, 3))
     W = np.zeros((3, 3))
     u = np.zeros(4)
-    control_tick(SOURCE_BUILTIN, np.zeros(4), y, ref, mode, rotor_est, innov, model, mssc_c, pid_c,
-                 spin_c, scheme, cs, ps, sst, A, dt, R, W, np.zeros(N_WORK), u, omega_raw)
+    att = np.zeros(N_ATT)
+    euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], att)
+    control_tick(SOURCE_BUILTIN, np.zeros(4), y, att, ref, mode, rotor_est, innov, model, mssc_c,
+                 pid_c, spin_c, scheme, cs, ps, sst, A, dt, R, W, np.zeros(N_WORK), u, omega_raw)
 
 
 @jit
@@ -508,6 +517,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
     omega_cmd = st[C_CMD:C_CMD + N_ROTORS]
     eff = st[C_EFF:C_EFF + N_ROTORS]
     u = st[C_U:C_U + 4]
+    att = st[C_ATT:C_ATT + N_ATT]
     fault_t = run[R_FAULT_T]
     has_fault = fault_t >= 0.0
     scheme = int(sup[U_SCHEME])
@@ -538,8 +548,8 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         # Controller for this tick, allocator, motors' range clip.
         for i in range(N_ROTORS):  # the observer's rotor-speed estimate, passed on by the loop
             rotor_est[i] = ost[OS_ROTOR + i]
-        control_tick(source, action, y, ref, mode, rotor_est, innov, model, mssc_c, pid_c, spin_c,
-                     scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw)
+        control_tick(source, action, y, att, ref, mode, rotor_est, innov, model, mssc_c, pid_c,
+                     spin_c, scheme, cs, ps, sst, A, dt, R, W, wk, u, omega_raw)
         bad = False
         for i in range(4):
             bad = bad or not (np.isfinite(u[i]) and np.isfinite(omega_raw[i]))
@@ -583,7 +593,8 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
 
         # Sensors, observer, detector, supervisor: the mode for the next tick.
         measure(x, sens, R, y, rng, bias)
-        observer_step(ost, y, omega_cmd, model, obs, dt)
+        euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], att)  # once, for observer and controller
+        observer_step(ost, y, att, omega_cmd, model, obs, dt)
         r1 = y[E_PHI] - ost[OS_X + E_PHI]  # residuals of Sec. 3.1
         r2 = y[E_THETA] - ost[OS_X + E_THETA]
         for i in range(3):

@@ -30,7 +30,7 @@ from ..plant.model import (
     E_Y,
     E_Z,
     body_velocity_model,
-    euler_matrices,
+    matrices_of,
     net_rotor_speed,
     rate_model,
     to_body,
@@ -220,8 +220,9 @@ def _desired_angle_rates(y, ref, R, wk, cs, ux, uy, theta_d, tau, dt, first, g):
 
 
 @jit_inline
-def mssc_control(y, ref, rotor, innov, incremental, vp, cc, cs, dt, R, W, wk, u):
-    """MSSC of Eq. (23)-(29); inputs written into u (4). ref: the reference (quadftc.paths);
+def mssc_control(y, att, ref, rotor, innov, incremental, vp, cc, cs, dt, R, W, wk, u):
+    """MSSC of Eq. (23)-(29); inputs written into u (4). att: y's attitude trig
+    (quadftc.plant.model.euler_trig); ref: the reference (quadftc.paths);
     rotor: the observer's rotor-speed estimate [rad/s]; innov: the observer's rate-row
     innovation [rad/s^2], read by the incremental form where `incremental` (the loop's
     nominal mode: once the supervisor accounts for a fault, the model's mismatch is known and
@@ -235,7 +236,7 @@ def mssc_control(y, ref, rotor, innov, incremental, vp, cc, cs, dt, R, W, wk, u)
     uu, vv, ww = y[E_U], y[E_V], y[E_W]
     pr, qr, rr = y[E_P], y[E_Q], y[E_R]
     om = net_rotor_speed(vp, rotor[0], rotor[1], rotor[2], rotor[3])  # Eq. (9)
-    sf, cf, st, ct = euler_matrices(phi, theta, psi, R, W)
+    sf, cf, st, ct = matrices_of(att, R, W)  # Eq. (12)-(13)
     pos = (y[E_X], y[E_Y], y[E_Z])
     pd = (ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2])
 

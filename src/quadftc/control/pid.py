@@ -28,7 +28,7 @@ from ..plant.model import (
     E_X,
     E_Y,
     E_Z,
-    euler_matrices,
+    matrices_of,
     to_earth,
 )
 from ..plant.sensors import wrap_angle
@@ -74,14 +74,15 @@ class PIDConfig:
 
 
 @jit
-def pid_control(y, ref, mode, vp, cc, cs, dt, R, W, omega_out, u):
+def pid_control(y, att, ref, mode, vp, cc, cs, dt, R, W, omega_out, u):
     """PID of ref. [8]. Writes inputs u (mode 0) or, after isolation of rotor `mode`, the
-    pair's rotor commands into omega_out."""
+    pair's rotor commands into omega_out. att: y's attitude trig
+    (quadftc.plant.model.euler_trig)."""
     m, g = vp[V_M], vp[V_G]
     first = cs[PS_INIT] < 0.5
     cs[PS_INIT] = 1.0
     phi, theta, psi = y[E_PHI], y[E_THETA], y[E_PSI]
-    sf, cf, st, ct = euler_matrices(phi, theta, psi, R, W)
+    sf, cf, st, ct = matrices_of(att, R, W)  # Eq. (12)-(13)
     vel = to_earth(R, y[E_U], y[E_V], y[E_W])
     pos = (y[E_X], y[E_Y], y[E_Z])
     a0, a1, a2 = 0.0, 0.0, 0.0

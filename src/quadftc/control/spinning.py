@@ -36,18 +36,15 @@ from .._schema import InputError, PhysicsWarning, bounds, frozen
 from ..paths.evaluate import REF_POS
 from ..plant.model import (
     E_P,
-    E_PHI,
-    E_PSI,
     E_Q,
     E_R,
-    E_THETA,
     E_U,
     E_V,
     E_W,
     E_X,
     E_Y,
     E_Z,
-    euler_matrices,
+    matrices_of,
     net_rotor_speed,
     rate_model,
     to_body,
@@ -1174,18 +1171,19 @@ def _in_pair(sc, base, i):
 
 
 @jit_inline
-def spin_control(y, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
+def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     """Rotor commands [rad/s] for flight on the rotors left after losing rotor `lost`.
 
-    y: sensed Euler state; ref: the reference (quadftc.paths); rotor: rotor-speed estimate
-    [rad/s]; sc: packed SpinConfig with its tables; st: controller state; R, W: 3x3 scratch.
+    y: sensed Euler state, att its attitude trig (quadftc.plant.model.euler_trig); ref: the
+    reference (quadftc.paths); rotor: rotor-speed estimate [rad/s]; sc: packed SpinConfig
+    with its tables; st: controller state; R, W: 3x3 scratch.
     """
     m, g = vp[V_M], vp[V_G]
     mg = m * g
     first = st[SS_INIT] < 0.5
     st[SS_INIT] = 1.0
     st[SS_AGE] = 0.0 if first else st[SS_AGE] + dt  # time since the switch [s]
-    euler_matrices(y[E_PHI], y[E_THETA], y[E_PSI], R, W)  # Eq. (12)-(13)
+    matrices_of(att, R, W)  # Eq. (12)-(13)
 
     # Earth-frame position PID -> desired thrust vector f = m (a_des + g e_z).
     kp, kd, ki = sc[S_KP], sc[S_KD], sc[S_KI]

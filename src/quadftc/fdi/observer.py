@@ -28,12 +28,16 @@ from .._jit import jit, jit_inline
 from .._schema import bounds, frozen
 from ..plant.model import (
     E_P,
+    E_PHI,
     E_PSI,
     E_Q,
     E_R,
+    E_THETA,
+    N_ATT,
     NE,
     REST_SPEED,
     euler_f_plus_gu,
+    euler_trig,
     inputs_of,
     motor_rate,
     rate_model,
@@ -51,9 +55,12 @@ KIND_THEOREM1 = KINDS["theorem1"]
 # Observer state slots: x_ob (12), modelled rotor speeds (4), last measurement (12),
 # motor-model decay factors over one tick (speeding up, slowing down), and the
 # innovation of the body-rate model (measured minus modelled p', q', r' [rad/s^2]), rotor
-# speeds at the end of the tick (4), the modelled angular acceleration of the tick (3).
+# speeds at the end of the tick (4), the modelled angular acceleration of the tick (3), the
+# last measurement's attitude trig (N_ATT, quadftc.plant.model.euler_trig) and x_ob's (N_ATT).
 OS_X, OS_ROTOR, OS_Y, OS_DECAY, OS_INNOV, OS_ROTOR_END, OS_MODEL_ACC = 0, 12, 16, 28, 30, 33, 37
-N_OBS_STATE = 40
+OS_ATT_Y = 40
+OS_ATT_X = OS_ATT_Y + N_ATT
+N_OBS_STATE = OS_ATT_X + N_ATT
 
 
 @frozen
@@ -113,6 +120,7 @@ def observer_init(y, omega0, vp, dt, ost):
         ost[OS_Y + i] = y[i]
     for i in range(N_ROTORS):
         ost[OS_ROTOR + i] = omega0[i]
+    euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], ost[OS_ATT_Y:OS_ATT_Y + N_ATT])
 
 
 @jit_inline
@@ -128,10 +136,11 @@ def _inputs(ost, k, omega_cmd, vp):
 
 
 @jit_inline
-def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
+def observer_step(ost, y_new, att_new, omega_cmd, vp, oc, dt):
     """Advance x_ob over one tick with the previous measurement and command.
 
-    ost: observer state (N_OBS_STATE); y_new: measurement at the end of the tick;
+    ost: observer state (N_OBS_STATE); y_new: measurement at the end of the tick, att_new
+    its angles' trig (euler_trig; the loop computes it once for the controller as well);
     omega_cmd: clipped rotor speed commands of the tick [rad/s]; vp: model vehicle
     (packed); oc: packed ObserverConfig; dt [s].
     """
@@ -140,10 +149,12 @@ def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
     y = OS_Y
     if int(oc[O_KIND]) == KIND_THEOREM1:
         # Eq. (17) with the gain of Eq. (18): f and G at the measured state.
-        fa = euler_f_plus_gu(ost, OS_Y, u1, u2, u3, u4, om, vp)
+        fa = euler_f_plus_gu(ost, OS_Y, ost[OS_ATT_Y:OS_ATT_Y + N_ATT], u1, u2, u3, u4, om, vp)
         gain = oc[O_ETA]
     else:
-        fa = euler_f_plus_gu(ost, OS_X, u1, u2, u3, u4, om, vp)
+        ax = ost[OS_ATT_X:OS_ATT_X + N_ATT]
+        euler_trig(ost[OS_X + E_PHI], ost[OS_X + E_THETA], ost[OS_X + E_PSI], ax)
+        fa = euler_f_plus_gu(ost, OS_X, ax, u1, u2, u3, u4, om, vp)
         gain = oc[O_GAIN]
     # Motor model, Eq. (15), integrated exactly over the tick (rotor speeds at its end).
     for i in range(N_ROTORS):
@@ -177,3 +188,5 @@ def observer_step(ost, y_new, omega_cmd, vp, oc, dt):
         ost[OS_Y + i] = y_new[i]
     for i in range(N_ROTORS):
         ost[OS_ROTOR + i] = ost[OS_ROTOR_END + i]
+    for i in range(N_ATT):
+        ost[OS_ATT_Y + i] = att_new[i]

@@ -9,7 +9,7 @@ Eq. (16): (x, u, y, v, z, w, phi, p, theta, q, psi, r), (u, v, w) body velocitie
 
 One function per equation, each used by every component that needs it: `mix` (Eq. 14),
 `net_rotor_speed` (Eq. 9), `rate_model` (the rate rows of Eq. 8), `motor_rate` (Eq. 15),
-`euler_matrices` (Eq. 12-13), `rotation_matrix` / `to_body` / `to_earth` (rotations).
+`euler_trig` / `matrices_of` (Eq. 12-13), `rotation_matrix` / `to_body` / `to_earth` (rotations).
 """
 
 from __future__ import annotations
@@ -97,13 +97,37 @@ def guarded_cos(c):
     return c
 
 
+# The sensed attitude's sines and cosines, computed once a tick by the loop for every
+# component that needs them (controllers, observer): (sin phi, cos phi, sin theta, cos theta
+# guarded, sin psi, cos psi).
+A_SF, A_CF, A_ST, A_CT, A_SP, A_CP = range(6)
+N_ATT = 6
+
+
 @jit_inline
-def euler_matrices(phi, theta, psi, R, W):
-    """Eq. (12) R(phi, theta, psi) (ZYX, body->earth) and Eq. (13) W(phi, theta),
-    with (phi_dot, theta_dot, psi_dot) = W (p, q, r). Returns (sf, cf, st, ct)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    st, ct = np.sin(theta), guarded_cos(np.cos(theta))
-    cp, sp = np.cos(psi), np.sin(psi)
+def euler_trig(phi, theta, psi, att):
+    """att (N_ATT) = the sines and cosines of the Euler angles [rad] (cos theta through
+    guarded_cos)."""
+    att[A_SF], att[A_CF] = np.sin(phi), np.cos(phi)
+    att[A_ST], att[A_CT] = np.sin(theta), guarded_cos(np.cos(theta))
+    att[A_SP], att[A_CP] = np.sin(psi), np.cos(psi)
+
+
+@jit_inline
+def attitude_trig(y):
+    """A new N_ATT array: euler_trig of the Euler state y's angles (for a controller called
+    outside the loop, which passes its own)."""
+    att = np.empty(N_ATT)
+    euler_trig(y[E_PHI], y[E_THETA], y[E_PSI], att)
+    return att
+
+
+@jit_inline
+def matrices_of(att, R, W):
+    """Eq. (12) R(phi, theta, psi) (ZYX, body->earth) and Eq. (13) W(phi, theta), with
+    (phi_dot, theta_dot, psi_dot) = W (p, q, r), from the angles' trig att (euler_trig).
+    Returns (sf, cf, st, ct)."""
+    sf, cf, st, ct, sp, cp = att[A_SF], att[A_CF], att[A_ST], att[A_CT], att[A_SP], att[A_CP]
     R[0, 0] = ct * cp  # Eq. (12)
     R[0, 1] = sf * st * cp - cf * sp
     R[0, 2] = cf * st * cp + sf * sp
@@ -124,6 +148,14 @@ def euler_matrices(phi, theta, psi, R, W):
     W[2, 1] = sf / ct
     W[2, 2] = cf / ct
     return sf, cf, st, ct
+
+
+@jit_inline
+def euler_matrices(phi, theta, psi, R, W):
+    """matrices_of the angles phi, theta, psi [rad]. Returns (sf, cf, st, ct)."""
+    att = np.empty(N_ATT)
+    euler_trig(phi, theta, psi, att)
+    return matrices_of(att, R, W)
 
 
 @jit_inline
@@ -312,19 +344,16 @@ def rk4_step(x, omega_cmd, eff, wind, vp, dt):
 
 # ---------------------------------------------------------------------- Euler form, Eq. (16)
 @jit_inline
-def euler_f_plus_gu(xe, k0, u1, u2, u3, u4, om, vp):
+def euler_f_plus_gu(xe, k0, att, u1, u2, u3, u4, om, vp):
     """Eq. (16): f(x) + G(x) u of the Euler-angle model, as a 12-tuple.
 
-    xe[k0:k0+12] in the order (x,u,y,v,z,w,phi,p,theta,q,psi,r); om is the net rotor
-    speed of Eq. (9) [rad/s]. The body's rotational drag is included with the model
-    parameters (zero in the paper preset, so Eq. (16) is exact there).
+    xe[k0:k0+12] in the order (x,u,y,v,z,w,phi,p,theta,q,psi,r), att its angles' trig
+    (euler_trig); om is the net rotor speed of Eq. (9) [rad/s]. The body's rotational drag is
+    included with the model parameters (zero in the paper preset, so Eq. (16) is exact there).
     """
     u, v, w = xe[k0 + E_U], xe[k0 + E_V], xe[k0 + E_W]
-    phi, pr, theta = xe[k0 + E_PHI], xe[k0 + E_P], xe[k0 + E_THETA]
-    qr, psi, rr = xe[k0 + E_Q], xe[k0 + E_PSI], xe[k0 + E_R]
-    cf, sf = np.cos(phi), np.sin(phi)
-    st, ct = np.sin(theta), guarded_cos(np.cos(theta))
-    cp, sp = np.cos(psi), np.sin(psi)
+    pr, qr, rr = xe[k0 + E_P], xe[k0 + E_Q], xe[k0 + E_R]
+    sf, cf, st, ct, sp, cp = att[A_SF], att[A_CF], att[A_ST], att[A_CT], att[A_SP], att[A_CP]
     tt = st / ct
     # Eq. (10) with R of Eq. (12): position rates from body velocities.
     xdot = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w

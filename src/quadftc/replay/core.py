@@ -55,7 +55,9 @@ from ..plant.model import (
     E_X,
     E_Y,
     E_Z,
+    N_ATT,
     NE,
+    euler_trig,
     quat_to_euler,
     rotation_matrix,
     to_body,
@@ -186,12 +188,14 @@ def replay_core(y, cmd, active, t, model, obs, det, dt, out, ds):
     innov = np.zeros(3)
     model_acc = np.zeros(3)
     rotor_est = np.zeros(N_ROTORS)
+    att = np.zeros(N_ATT)
     observer_init(y[0], cmd[0], model, dt, ost)
     n = y.shape[0]
     for i in range(1, n):
         for k in range(N_ROTORS):  # as in run_core: the estimate at the start of the tick
             rotor_est[k] = ost[OS_ROTOR + k]
-        observer_step(ost, y[i], cmd[i - 1], model, obs, dt)
+        euler_trig(y[i, E_PHI], y[i, E_THETA], y[i, E_PSI], att)
+        observer_step(ost, y[i], att, cmd[i - 1], model, obs, dt)
         r1 = y[i, E_PHI] - ost[OS_X + E_PHI]
         r2 = y[i, E_THETA] - ost[OS_X + E_THETA]
         for k in range(3):
