@@ -9,7 +9,12 @@ from hypothesis import strategies as st
 from quadftc import PATH_NAMES, Fault, SpinConfig, preset, simulate
 from quadftc._schema import replace
 from quadftc.control.gains import mssc_gains
-from quadftc.control.spinning import double_root_ki, loop_rate, vertical_integrator_start
+from quadftc.control.spinning import (
+    default_ki,
+    double_root_ki,
+    loop_rate,
+    vertical_integrator_start,
+)
 from quadftc.plant.disturbances import WindConfig
 from quadftc.simulation import LOG_COLUMNS
 from quadftc.studies.scenarios import PHYSICAL_STUDY
@@ -39,11 +44,35 @@ def test_double_root_ki_puts_two_roots_together_on_the_real_axis(kp, ratio):
 
 def test_default_gains_give_roots_at_one_one_and_two_and_a_half():
     cfg = SpinConfig()
-    assert cfg.ki == pytest.approx(double_root_ki(cfg.kp, cfg.kd), rel=1e-12)
+    assert cfg.ki is None  # the rule, applied to whatever kp and kd are
     # (s + 1)^2 (s + 2.5) = s^3 + 4.5 s^2 + 6 s + 2.5
-    assert (cfg.kp, cfg.kd, cfg.ki) == (6.0, 4.5, 2.5)
-    assert loop_rate(cfg.kp, cfg.kd, cfg.ki) == pytest.approx(1.0, abs=1e-6)
+    assert (cfg.kp, cfg.kd, cfg.integral_gain) == (6.0, 4.5, 2.5)
+    assert loop_rate(cfg.kp, cfg.kd, cfg.integral_gain) == pytest.approx(1.0, abs=1e-6)
     assert vertical_integrator_start(cfg) == pytest.approx(cfg.boost_time + 1.0, abs=1e-6)
+
+
+@settings(max_examples=80, deadline=None)
+@given(kp=st.floats(0.5, 50.0), ratio=st.floats(0.2, 4.0))
+def test_default_ki_decays_fastest_of_every_stable_integral_gain(kp, ratio):
+    """Over kd^2 / (3 kp) from 0.2 to 4 (both sides of the double root's limit), no ki on a
+    grid of 400 up to the Routh bound kp kd gives a faster slowest root than the rule's."""
+    kd = float(np.sqrt(3.0 * kp * ratio))
+    best = loop_rate(kp, kd, default_ki(kp, kd))
+    assert best > 0.0
+    grid = np.linspace(0.0, kp * kd, 402)[1:-1]
+    assert max(loop_rate(kp, kd, k) for k in grid) <= best * (1.0 + 1e-6)
+    if ratio < 1.0:  # three roots on the line Re s = -kd / 3
+        assert best == pytest.approx(kd / 3.0, rel=1e-6)
+
+
+def test_the_rule_follows_a_users_kp_and_kd_and_a_given_ki_is_kept():
+    # (s + 1)^2 (s + 4): kd 6, kp 9, ki 4
+    assert SpinConfig(kp=9.0, kd=6.0).integral_gain == pytest.approx(4.0, rel=1e-12)
+    # kd^2 < 3 kp: roots -2/3 and -2/3 +- j sqrt(6 - 4/3), ki = 2/3 (6 - 8/9)
+    assert SpinConfig(kd=2.0).integral_gain == pytest.approx(2.0 / 3.0 * (6.0 - 8.0 / 9.0))
+    assert replace(SpinConfig(ki=1.0), kp=9.0, kd=6.0).integral_gain == 1.0
+    # continuous where the two forms meet (kd^2 = 3 kp): kd^3 / 27
+    assert default_ki(12.0, 6.0) == pytest.approx(8.0) == pytest.approx(6.0 / 3.0 * (12.0 - 8.0))
 
 
 def test_double_root_ki_rejects_an_underdamped_pd_naming_it():

@@ -426,16 +426,28 @@ def double_root_ki(kp: float, kd: float) -> float:
     return float(a * a * (kd - 2.0 * a))
 
 
+def default_ki(kp: float, kd: float) -> float:
+    """The integral gain [1/s^3] whose position loop s^3 + kd s^2 + kp s + ki decays fastest
+    (its slowest root fastest) for kp [1/s^2], kd [1/s]: `double_root_ki` where kd^2 >= 3 kp;
+    below, the three roots share the real part -kd / 3 (their sum is -kd, so no ki does
+    better): (s + kd/3)((s + kd/3)^2 + w^2) with w^2 = kp - kd^2/3, ki = kd/3 (kp - 2 kd^2/9),
+    equal to double_root_ki's kd^3/27 at kd^2 = 3 kp."""
+    if kd * kd >= 3.0 * kp:
+        return double_root_ki(kp, kd)
+    return float(kd / 3.0 * (kp - 2.0 * kd * kd / 9.0))
+
+
 @frozen
 class SpinConfig:
     """Gains of the spinning controller.
 
     q_rate [1/(rad/s)^2], q_axis, q_input, r_input: LQR weights on the body-rate deviation
     (p, q), the primary axis error, the thrust differences and their commands (in units of
-    m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID (the default ki is
-    `double_root_ki` of the default kp and kd: the integrator as fast as it can be without a
-    complex pole pair, roots at -1, -1, -2.5 1/s; whoever changes kp or kd sets ki with
-    them). tilt_max [rad] of the
+    m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID; ki None (the default)
+    is `default_ki` of kp and kd, the integrator as fast as the loop allows (for the default
+    kp and kd 2.5, roots at -1, -1, -2.5 1/s), and follows a user's kp and kd; a number is
+    used as given (`integral_gain` is the one flown; a scenario's JSON writes null for the
+    rule). tilt_max [rad] of the
     commanded thrust direction. spin_limit [rad/s]: the largest body rate the steady spin
     may have (a gyro's range; the opposite rotor is kept to stay within it where physics
     allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within
@@ -463,7 +475,7 @@ class SpinConfig:
     r_input: Annotated[float, bounds(gt=0.0, le=1e8)] = 139.0
     kp: Annotated[float, bounds(0.0, 1e3)] = POS_KP
     kd: Annotated[float, bounds(0.0, 1e3)] = POS_KD
-    ki: Annotated[float, bounds(0.0, 1e3)] = double_root_ki(POS_KP, POS_KD)  # 2.5
+    ki: Annotated[float, bounds(0.0, 1e3)] | None = None  # None: default_ki(kp, kd)
     tilt_max: Annotated[float, bounds(0.0, 1.5)] = 0.8
     spin_limit: Annotated[float, bounds(gt=0.0, le=1e4)] = 0.9 * np.radians(2000.0)
     boost: Annotated[float, bounds(0.0, 1.0)] = 0.8
@@ -477,9 +489,15 @@ class SpinConfig:
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
         # ki > 0 and ki < kp kd (ki = 0: no integrator, the PD part alone).
-        if self.ki > 0.0 and not self.ki < self.kp * self.kd:
-            raise InputError(f"SpinConfig ki={self.ki:g} must be below kp*kd="
+        ki = self.integral_gain
+        if ki > 0.0 and not ki < self.kp * self.kd:
+            raise InputError(f"SpinConfig ki={ki:g} must be below kp*kd="
                              f"{self.kp * self.kd:g}: the position loop would be unstable")
+
+    @property
+    def integral_gain(self) -> float:
+        """The position loop's ki [1/s^3] as flown: ki, or default_ki(kp, kd) if None."""
+        return default_ki(self.kp, self.kd) if self.ki is None else self.ki
 
 
 def loop_rate(kp: float, kd: float, ki: float) -> float:
@@ -492,7 +510,7 @@ def vertical_integrator_start(cfg: SpinConfig) -> float:
     """Time after the switch [s] from which the vertical position integrator runs: the boost
     window plus one time constant of the slowest root (the climb the boost causes is not a
     force to learn; integrated, the study's height lost went 0.051-0.053 -> 0.069-0.082 m)."""
-    rate = loop_rate(cfg.kp, cfg.kd, cfg.ki)
+    rate = loop_rate(cfg.kp, cfg.kd, cfg.integral_gain)
     return cfg.boost_time + (1.0 / rate if rate > 0.0 else np.inf)
 
 
@@ -1037,7 +1055,8 @@ N_SPIN = S_BLOCKS + 2 * N_RAISED
 @lru_cache(maxsize=64)
 def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
-    out[S_KP], out[S_KD], out[S_KI], out[S_TILT] = cfg.kp, cfg.kd, cfg.ki, cfg.tilt_max
+    out[S_KP], out[S_KD], out[S_KI] = cfg.kp, cfg.kd, cfg.integral_gain
+    out[S_TILT] = cfg.tilt_max
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
