@@ -1024,7 +1024,7 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 # ---------------------------------------------------------------------- packed tables
 # Header: gains; then one block per lost rotor: grid start and step, the input basis
 # (4 x N_IN), and per grid point a row of G_* values.
-(S_KP, S_KD, S_KI, S_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
+(S_KP, S_KD, S_KI, S_TAN_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
  S_THRUST_USE, S_INERTIA_ERR) = range(10)
 S_INT_Z = 10  # time since the switch [s] from which the vertical integrator runs
 S_TRAP = 11  # per lost rotor: the body rate [rad/s] at the switch past which the raised
@@ -1056,7 +1056,7 @@ N_SPIN = S_BLOCKS + 2 * N_RAISED
 def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI] = cfg.kp, cfg.kd, cfg.integral_gain
-    out[S_TILT] = cfg.tilt_max
+    out[S_TAN_TILT] = np.tan(cfg.tilt_max)  # the tick needs only the tangent
     out[S_BOOST], out[S_BOOST_RATE], out[S_BOOST_TIME] = cfg.boost, cfg.boost_rate, cfg.boost_time
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
@@ -1246,6 +1246,10 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     wgt = fidx - j
     row0 = base + B_ROWS + j * N_ROW
     row1 = row0 + N_ROW
+    # The design's thrust distribution, read once (a store to st or omega_out may alias sc for
+    # the compiler, which would then load it again at every use).
+    dist = (_interp(sc, row0, row1, wgt, G_DIST), _interp(sc, row0, row1, wgt, G_DIST + 1),
+            _interp(sc, row0, row1, wgt, G_DIST + 2), _interp(sc, row0, row1, wgt, G_DIST + 3))
 
     # Vertical first, as PX4's position control: the force may use thrust_use of the largest
     # collective the design's distribution allows (every working rotor within its top
@@ -1253,12 +1257,12 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     omax = vp[V_OMAX]
     t_top = np.inf
     for i in range(N_ROTORS):
-        di = _interp(sc, row0, row1, wgt, G_DIST + i)
+        di = dist[i]
         if di > 1e-9:
             t_top = min(t_top, vp[V_B + i] * omax * omax / di)
     t_use = sc[S_THRUST_USE] * t_top
     horiz = np.sqrt(fx * fx + fy * fy)
-    lim = min(np.tan(sc[S_TILT]) * fz, np.sqrt(max(t_use * t_use - fz * fz, 0.0)))
+    lim = min(sc[S_TAN_TILT] * fz, np.sqrt(max(t_use * t_use - fz * fz, 0.0)))
     if horiz > lim:
         scale = lim / horiz
         fx *= scale
@@ -1287,12 +1291,11 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     # Thrust differences now (from the rotor-speed estimate), in units of m g.
     fsum = 0.0
     for i in range(N_ROTORS):
-        if _interp(sc, row0, row1, wgt, G_DIST + i) > 1e-9:
+        if dist[i] > 1e-9:
             fsum += vp[V_B + i] * rotor[i] * abs(rotor[i])
     du1, du2 = 0.0, 0.0
     for i in range(N_ROTORS):
-        fi = vp[V_B + i] * rotor[i] * abs(rotor[i]) - _interp(sc, row0, row1, wgt,
-                                                               G_DIST + i) * fsum
+        fi = vp[V_B + i] * rotor[i] * abs(rotor[i]) - dist[i] * fsum
         du1 += sc[base + B_BASIS + N_IN * i] * fi / mg
         du2 += sc[base + B_BASIS + N_IN * i + 1] * fi / mg
     z0 = y[E_P] - _interp(sc, row0, row1, wgt, G_P)
@@ -1347,7 +1350,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     if rate > sc[S_BOOST_RATE] and st[SS_AGE] < sc[S_BOOST_TIME]:
         cap = 0.0
         for i in range(N_ROTORS):
-            if _interp(sc, row0, row1, wgt, G_DIST + i) > 0.0:
+            if dist[i] > 0.0:
                 cap += vp[V_B + i] * omax * omax
         thrust = max(thrust, min(sc[S_BOOST] * cap, sc[S_BOOST_MAX] * mg))
     # Thrust of each rotor: the distribution d times the collective T plus the differences
@@ -1358,12 +1361,12 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     # thrust; its negative differences are clipped at 0 instead (one-sided authority).
     lam = 1.0
     for i in range(N_ROTORS):
-        di = _interp(sc, row0, row1, wgt, G_DIST + i)
+        di = dist[i]
         if di <= 1e-9 or not _in_pair(sc, base, i):
             continue
         dfi = mg * (sc[base + B_BASIS + N_IN * i] * c1 + sc[base + B_BASIS + N_IN * i + 1] * c2)
         for k in range(N_ROTORS):
-            dk = _interp(sc, row0, row1, wgt, G_DIST + k)
+            dk = dist[k]
             if dk <= 1e-9:
                 continue
             dfk = mg * (sc[base + B_BASIS + N_IN * k] * c1
@@ -1374,7 +1377,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                 lam = min(lam, vp[V_B + k] * omax * omax / dk / coef)
     t_lo, t_hi = 0.0, np.inf
     for i in range(N_ROTORS):
-        d = _interp(sc, row0, row1, wgt, G_DIST + i)
+        d = dist[i]
         df = lam * mg * (sc[base + B_BASIS + N_IN * i] * c1
                          + sc[base + B_BASIS + N_IN * i + 1] * c2)
         if d > 1e-9:
@@ -1383,7 +1386,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             t_hi = min(t_hi, (vp[V_B + i] * omax * omax - df) / d)
     thrust = min(t_hi, max(t_lo, thrust))
     for i in range(N_ROTORS):
-        d = _interp(sc, row0, row1, wgt, G_DIST + i)
+        d = dist[i]
         df = lam * mg * (sc[base + B_BASIS + N_IN * i] * c1
                          + sc[base + B_BASIS + N_IN * i + 1] * c2)
         fi = d * thrust + df if d > 1e-9 else 0.0
