@@ -24,7 +24,7 @@ from quadftc.fdi.observer import OS_INNOV, OS_MODEL_ACC, observer_step
 from quadftc.metrics import N_METRICS, metrics_update
 from quadftc.paths import reference
 from quadftc.paths.evaluate import N_REF
-from quadftc.plant.model import N_ATT, NX, X_ROTOR, rk4_step
+from quadftc.plant.model import E_PHI, E_PSI, E_THETA, N_ATT, NX, X_ROTOR, euler_trig, rk4_step
 from quadftc.plant.sensors import measure
 from quadftc.plant.vehicle import N_ROTORS
 
@@ -72,6 +72,15 @@ def _detector(ds, ost, rotor, vp, dc, innov, macc, n):
         filter_innovation(ds, innov, macc, dc, DT)
         detector_step(ds, 0.0, 0.0, rotor, 5.0 + i * DT, dc, vp)
     return ds[0]
+
+
+@njit
+def _trig(y, att, n):
+    y, att, s = borrowed(y), borrowed(att), 0.0
+    for i in range(n):
+        euler_trig(y[E_PHI] + i * 1e-9, y[E_THETA], y[E_PSI], att)
+        s += att[0]
+    return s
 
 
 @njit
@@ -144,6 +153,7 @@ def main() -> None:
         "detector (estimate, filter, test)": _ms(_detector, ds.copy(), ost.copy(), rotor,
                                                  p.model, p.detector, z3.copy(), z3.copy(),
                                                  TICKS),
+        "attitude trig (euler_trig, once a tick)": _ms(_trig, y.copy(), att.copy(), TICKS),
         "reference (paper path)": _ms(_reference, p.path, np.zeros(N_REF), TICKS),
         "sensors": _ms(_sensors, x.copy(), p.sensors, np.zeros((3, 3)), y.copy(), scn.rng(),
                        z3.copy(), TICKS),
@@ -153,9 +163,9 @@ def main() -> None:
     whole = min(simulate(scn).metrics["wall_time_s"] for _ in range(10)) * 1e3
     print(f"quadftc loop components, ms per {TICKS:,} ticks (a 50 s flight), best of 5")
     for name, ms in parts.items():
-        print(f"  {name:36s} {ms:7.2f} ms  ({ms / sum(parts.values()) * 100:4.1f} % of the parts)")
-    print(f"  {'sum of the parts':36s} {sum(parts.values()):7.2f} ms")
-    print(f"  {'the whole loop (simulate, best of 10)':36s} {whole:7.2f} ms")
+        print(f"  {name:40s} {ms:7.2f} ms  ({ms / sum(parts.values()) * 100:4.1f} % of the parts)")
+    print(f"  {'sum of the parts':40s} {sum(parts.values()):7.2f} ms")
+    print(f"  {'the whole loop (simulate, best of 10)':40s} {whole:7.2f} ms")
 
 
 if __name__ == "__main__":
