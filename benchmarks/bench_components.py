@@ -122,7 +122,10 @@ def _ms(fn, *args) -> float:
     return best * 1e3
 
 
-def main() -> None:
+def main(ticks: int = TICKS, repeats: int = 10) -> dict[str, float]:
+    """Prints and returns ms per `ticks` ticks of each part (tests run it with a few ticks:
+    it calls the loop's compiled parts by their signatures, which a benchmark can drift
+    from)."""
     scn = Scenario(scheme="aftc", log_every=0)
     p, rng = scn.pack(), scn.rng()
     st, mt = np.zeros(S.N_CORE), np.zeros(N_METRICS)
@@ -143,29 +146,30 @@ def main() -> None:
     z3 = np.zeros(3)
     parts = {
         "plant (RK4, 4 derivatives)": _ms(_plant, x.copy(), rotor.copy(), np.ones(N_ROTORS),
-                                          z3.copy(), p.plant, TICKS),
+                                          z3.copy(), p.plant, ticks),
         "controller (MSSC + allocation)": _ms(
             _controller, y.copy(), att.copy(), rotor, ost[OS_INNOV:OS_INNOV + 3].copy(),
             p.model, p.mssc, cs.copy(), ref, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(N_WORK),
-            np.zeros(4), np.zeros(N_ROTORS), allocation_tables(p.model), TICKS),
+            np.zeros(4), np.zeros(N_ROTORS), allocation_tables(p.model), ticks),
         "observer": _ms(_observer, ost.copy(), y.copy(), att.copy(), rotor, p.model, p.observer,
-                        TICKS),
+                        ticks),
         "detector (estimate, filter, test)": _ms(_detector, ds.copy(), ost.copy(), rotor,
                                                  p.model, p.detector, z3.copy(), z3.copy(),
-                                                 TICKS),
-        "attitude trig (euler_trig, once a tick)": _ms(_trig, y.copy(), att.copy(), TICKS),
-        "reference (paper path)": _ms(_reference, p.path, np.zeros(N_REF), TICKS),
+                                                 ticks),
+        "attitude trig (euler_trig, once a tick)": _ms(_trig, y.copy(), att.copy(), ticks),
+        "reference (paper path)": _ms(_reference, p.path, np.zeros(N_REF), ticks),
         "sensors": _ms(_sensors, x.copy(), p.sensors, np.zeros((3, 3)), y.copy(), scn.rng(),
-                       z3.copy(), TICKS),
-        "metrics": _ms(_metrics, mt.copy(), TICKS),
+                       z3.copy(), ticks),
+        "metrics": _ms(_metrics, mt.copy(), ticks),
     }
     simulate(scn)
-    whole = min(simulate(scn).metrics["wall_time_s"] for _ in range(10)) * 1e3
-    print(f"quadftc loop components, ms per {TICKS:,} ticks (a 50 s flight), best of 5")
+    whole = min(simulate(scn).metrics["wall_time_s"] for _ in range(repeats)) * 1e3
+    print(f"quadftc loop components, ms per {ticks:,} ticks (50,000: a 50 s flight), best of 5")
     for name, ms in parts.items():
         print(f"  {name:40s} {ms:7.2f} ms  ({ms / sum(parts.values()) * 100:4.1f} % of the parts)")
     print(f"  {'sum of the parts':40s} {sum(parts.values()):7.2f} ms")
-    print(f"  {'the whole loop (simulate, best of 10)':40s} {whole:7.2f} ms")
+    print(f"  {f'the whole 50 s loop (simulate, best of {repeats})':40s} {whole:7.2f} ms")
+    return {**parts, "whole": whole}
 
 
 if __name__ == "__main__":

@@ -422,3 +422,19 @@ def test_every_benchmark_imports_what_exists(bench):
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, check=False)
     assert p.returncode == 0, p.stderr[-1500:]
+
+
+def test_the_components_benchmark_runs_on_the_loops_signatures(capsys):
+    """bench_components calls the loop's compiled parts directly, by their signatures; an
+    import does not compile them, and it drifted once (mssc_control gained two arguments and
+    the benchmark failed at its first call). Run with 20 ticks a part, every part reports a
+    positive time."""
+    path = Path(__file__).parents[1] / "benchmarks" / "bench_components.py"
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_components", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    parts = mod.main(ticks=20, repeats=1)
+    assert len(parts) == 9 and all(ms > 0.0 for ms in parts.values())
+    assert "ms per 20 ticks" in capsys.readouterr().out
