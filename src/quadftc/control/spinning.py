@@ -54,6 +54,10 @@ from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, V_B, V_G, V_M, V_OMAX, Vehi
 
 N_GRID = 41  # spin-rate grid points of the gain table
 INT_BAND_M = 0.3  # the position integrator runs only within this error [m] (spinning-flight.md 3)
+# The most the integrator may add to the commanded acceleration [m/s^2], whatever ki: its
+# state is clamped at INT_AUTHORITY / ki [m s]. It covers a 10 % thrust shortfall (0.98 m/s^2)
+# and is the authority the default gain had with the earlier 1 m s clamp (2.5 x 1).
+INT_AUTHORITY = 2.5
 N_IN = 2  # inputs of the table: thrust differences (the second unused with two rotors)
 N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
@@ -1027,7 +1031,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
 (S_KP, S_KD, S_KI, S_TAN_TILT, S_BOOST, S_BOOST_RATE, S_BOOST_TIME, S_BOOST_MAX,
  S_THRUST_USE, S_INERTIA_ERR) = range(10)
 S_INT_Z = 10  # time since the switch [s] from which the vertical integrator runs
-S_TRAP = 11  # per lost rotor: the body rate [rad/s] at the switch past which the raised
+S_INT_MAX = 11  # the integrator state's clamp [m s] (INT_AUTHORITY / ki)
+S_TRAP = 12  # per lost rotor: the body rate [rad/s] at the switch past which the raised
 # tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
 S_BLOCKS = S_TRAP + N_ROTORS
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
@@ -1061,6 +1066,8 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
     out[S_INT_Z] = vertical_integrator_start(cfg)
+    ki = cfg.integral_gain
+    out[S_INT_MAX] = INT_AUTHORITY / ki if ki > 0.0 else 0.0
     for lost in range(1, N_ROTORS + 1):
         w = trap_rate(model, lost, cfg)
         out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
@@ -1224,7 +1231,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         # Conditional integration: not past the band (the transient), nor vertically while
         # the boost's climb (the controller's own doing) lasts.
         if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
-            st[SS_INT + i] = min(1.0, max(-1.0, st[SS_INT + i] + dt * e))
+            st[SS_INT + i] = min(sc[S_INT_MAX], max(-sc[S_INT_MAX], st[SS_INT + i] + dt * e))
         a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
         if i == 0:
             fx = m * a
