@@ -137,3 +137,23 @@ def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds():
     the bound above is the rule's doing and not the loop's proportional part."""
     early, late = _offset("physical", "thrust", ki=0.8)
     assert early > 0.1 and late > 0.02
+
+
+def test_a_users_slower_loop_keeps_the_integrators_authority():
+    """kp 4, kd 8: the rule gives ki 0.517, and the integral must reach 0.98 / 0.517 = 1.9 m s
+    to cancel a 10 % thrust shortfall. Clamped at 1 m s (before 2026-12-21, thirteenth
+    session) it stopped there, and the height offset stayed at 0.143 m to the end (0.177 m on
+    the x450; measured). Clamped at INT_AUTHORITY / ki, measured: 0.0018 m 30-33 s after the
+    loss, 0.0005 m 35-38 s after."""
+    v = preset("physical")
+    scn = PHYSICAL_STUDY.with_(
+        plant=replace(v, thrust_coefficient=0.9 * v.thrust_coefficient), model=v,
+        mssc=mssc_gains(v), path=PATH_NAMES["hover"], duration=50.0, log_every=1,
+        faults=Fault(1, 12.0), spin=replace(PHYSICAL_STUDY.spin, kp=4.0, kd=8.0))
+    assert scn.spin.integral_gain == pytest.approx(0.5168, abs=1e-4)
+    res = simulate(scn)
+    assert not res.metrics["crashed"]
+    t = res.log[:, 0] - 12.0
+    err = res.log[:, COL["z_m"]] - res.log[:, COL["z_ref_m"]]
+    assert abs(err[(t > 30.0) & (t < 33.0)].mean()) < 0.01
+    assert abs(err[(t > 35.0) & (t < 38.0)].mean()) < 0.005
