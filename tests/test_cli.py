@@ -54,6 +54,17 @@ def test_healthy_run_has_nulls_where_nothing_applies(tmp_path):
     assert m["crashed"] is False
 
 
+def test_scenario_json_holds_the_spinning_loops_integral_gain_as_flown(tmp_path):
+    """SpinConfig.ki None means the rule (default_ki of kp and kd); scenario.json writes the
+    number flown (2.5 for the defaults), and SpinConfig(ki=that) flies the same gains."""
+    from quadftc import SpinConfig
+
+    _, scn, _ = run(tmp_path, "--duration", "1", "--fault-motor", "none",
+                    "--controller", "spin", "--vehicle", "physical")
+    assert scn["spin"]["ki"] == SpinConfig().integral_gain == 2.5
+    assert SpinConfig(**scn["spin"]) == SpinConfig(ki=2.5)
+
+
 def test_vehicle_and_path_reach_the_scenario(tmp_path):
     m, scn, data = run(tmp_path, "--vehicle", "x500", "--path", "line", "--duration", "12",
                        "--fault-motor", "none")

@@ -355,11 +355,13 @@ def _scenario_from_args(a: argparse.Namespace):
 
 
 def scenario_json(scn) -> dict:
-    """The scenario as JSON-ready data (the vehicle as flown: model = plant if not given)."""
+    """The scenario as JSON-ready data, as flown: model = plant if not given, the spinning
+    position loop's ki its integral_gain if the rule's (None)."""
     import dataclasses
 
     d = dataclasses.asdict(scn)
     d["model"] = d["model"] or d["plant"]
+    d["spin"]["ki"] = scn.spin.integral_gain
     return json.loads(json.dumps(d, default=float, allow_nan=False))
 
 

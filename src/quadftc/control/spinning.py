@@ -450,8 +450,8 @@ class SpinConfig:
     m g). kp [1/s^2], kd [1/s], ki [1/s^3]: earth-frame position PID; ki None (the default)
     is `default_ki` of kp and kd, the integrator as fast as the loop allows (for the default
     kp and kd 2.5, roots at -1, -1, -2.5 1/s), and follows a user's kp and kd; a number is
-    used as given (`integral_gain` is the one flown; a scenario's JSON writes null for the
-    rule). tilt_max [rad] of the
+    used as given (`integral_gain` is the one flown, and the one a run's scenario.json
+    writes). tilt_max [rad] of the
     commanded thrust direction. spin_limit [rad/s]: the largest body rate the steady spin
     may have (a gyro's range; the opposite rotor is kept to stay within it where physics
     allows). boost: while the body rate |(p, q)| exceeds boost_rate [rad/s] within

@@ -152,7 +152,8 @@ def matrices_of(att, R, W):
 
 @jit_inline
 def euler_matrices(phi, theta, psi, R, W):
-    """matrices_of the angles phi, theta, psi [rad]. Returns (sf, cf, st, ct)."""
+    """matrices_of the angles phi, theta, psi [rad]. Returns (sf, cf, st, ct). It allocates
+    its trig array: the loop computes euler_trig once a tick and calls matrices_of."""
     att = np.empty(N_ATT)
     euler_trig(phi, theta, psi, att)
     return matrices_of(att, R, W)
