@@ -157,26 +157,3 @@ def test_a_users_slower_loop_keeps_the_integrators_authority():
     err = res.log[:, COL["z_m"]] - res.log[:, COL["z_ref_m"]]
     assert abs(err[(t > 30.0) & (t < 33.0)].mean()) < 0.01
     assert abs(err[(t > 35.0) & (t < 38.0)].mean()) < 0.005
-
-
-def test_a_force_whose_offset_lies_past_the_band_is_learnt_after_the_recovery():
-    """A 20 % thrust shortfall (1.96 m/s^2) leaves a proportional offset of 0.41 m, past the
-    0.3 m band: with the band the only gate the integrator never started, and the height
-    offset stayed at 0.409 m to the end (0.359 m at 18 %, none at 15 %; measured before
-    2026-12-21, thirteenth session). After the recovery the band is the largest offset the
-    integrator's authority can remove, INT_AUTHORITY / kp = 0.417 m: measured 0.0001 m 12-15 s
-    after the loss."""
-    from quadftc.control.spinning import INT_AUTHORITY, INT_BAND_M
-
-    v = preset("physical")
-    scn = PHYSICAL_STUDY.with_(
-        plant=replace(v, thrust_coefficient=0.8 * v.thrust_coefficient), model=v,
-        mssc=mssc_gains(v), path=PATH_NAMES["hover"], duration=30.0, log_every=1,
-        faults=Fault(1, 12.0))
-    assert 0.2 * v.gravity_m_s2 / scn.spin.kp > INT_BAND_M
-    assert 0.2 * v.gravity_m_s2 < INT_AUTHORITY
-    res = simulate(scn)
-    assert not res.metrics["crashed"]
-    t = res.log[:, 0] - 12.0
-    err = res.log[:, COL["z_m"]] - res.log[:, COL["z_ref_m"]]
-    assert abs(err[(t > 12.0) & (t < 15.0)].mean()) < 0.005

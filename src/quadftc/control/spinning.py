@@ -1032,8 +1032,7 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
  S_THRUST_USE, S_INERTIA_ERR) = range(10)
 S_INT_Z = 10  # time since the switch [s] from which the vertical integrator runs
 S_INT_MAX = 11  # the integrator state's clamp [m s] (INT_AUTHORITY / ki)
-S_INT_BAND = 12  # the band after the recovery [m]: max(INT_BAND_M, INT_AUTHORITY / kp)
-S_TRAP = 13  # per lost rotor: the body rate [rad/s] at the switch past which the raised
+S_TRAP = 12  # per lost rotor: the body rate [rad/s] at the switch past which the raised
 # tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
 S_BLOCKS = S_TRAP + N_ROTORS
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
@@ -1069,7 +1068,6 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_INT_Z] = vertical_integrator_start(cfg)
     ki = cfg.integral_gain
     out[S_INT_MAX] = INT_AUTHORITY / ki if ki > 0.0 else 0.0
-    out[S_INT_BAND] = max(INT_BAND_M, INT_AUTHORITY / cfg.kp) if cfg.kp > 0.0 else INT_BAND_M
     for lost in range(1, N_ROTORS + 1):
         w = trap_rate(model, lost, cfg)
         out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
@@ -1230,14 +1228,9 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         st[SS_PD + i] = pd
         st[SS_PDD + i] = pd_dot
         e = pd - pos[i]
-        # Conditional integration: not past the band while the recovery lasts (its throw),
-        # nor vertically while the boost's climb (the controller's own doing) lasts; after it
-        # (S_INT_Z) within the offset the integrator's authority can remove (S_INT_BAND).
-        if st[SS_AGE] >= sc[S_INT_Z]:
-            band = sc[S_INT_BAND]
-        else:
-            band = INT_BAND_M if i < 2 else 0.0
-        if abs(e) < band:
+        # Conditional integration: not past the band (the transient), nor vertically while
+        # the boost's climb (the controller's own doing) lasts.
+        if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
             st[SS_INT + i] = min(sc[S_INT_MAX], max(-sc[S_INT_MAX], st[SS_INT + i] + dt * e))
         a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
         if i == 0:
