@@ -72,7 +72,8 @@ def test_the_rule_follows_a_users_kp_and_kd_and_a_given_ki_is_kept():
     assert SpinConfig(kd=2.0).integral_gain == pytest.approx(2.0 / 3.0 * (6.0 - 8.0 / 9.0))
     assert replace(SpinConfig(ki=1.0), kp=9.0, kd=6.0).integral_gain == 1.0
     # continuous where the two forms meet (kd^2 = 3 kp): kd^3 / 27
-    assert default_ki(12.0, 6.0) == pytest.approx(8.0) == pytest.approx(6.0 / 3.0 * (12.0 - 8.0))
+    assert default_ki(12.0, 6.0) == pytest.approx(8.0)  # double_root_ki's branch
+    assert 6.0 / 3.0 * (12.0 - 8.0) == pytest.approx(8.0)  # the other branch's formula there
 
 
 def test_double_root_ki_rejects_an_underdamped_pd_naming_it():

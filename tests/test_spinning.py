@@ -558,7 +558,8 @@ def test_a_pair_off_the_centre_of_mass_survives_the_loss():
     of mass), the paper's path, noise, rate detector, instant switch, a front rotor lost at
     22 s. With the tilted design points it tipped through 159 degrees and reached the
     ground (and so did the rear rotors' losses, at 124 degrees); now both front losses fly on
-    with at most 49 degrees of tilt and 0.02 m of height lost (the rear ones survive too but
+    with at most 49 degrees of tilt and 0.050 m of height lost (measured 2026-12-21; the
+    0.02 m written here before was no longer true) (the rear ones survive too but
     lose 0.83-0.85 m of the 1 m: not asserted)."""
     for scn in envelope_scenarios(STRETCHED, PATH_NAMES["paper"], [0.0], [22.0], (1, 3)):
         k = scn.faults[0].motor

@@ -1253,8 +1253,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     wgt = fidx - j
     row0 = base + B_ROWS + j * N_ROW
     row1 = row0 + N_ROW
-    # The design's thrust distribution, read once (a store to st or omega_out may alias sc for
-    # the compiler, which would then load it again at every use).
+    # The design's thrust distribution, interpolated once for its eight uses below.
     dist = (_interp(sc, row0, row1, wgt, G_DIST), _interp(sc, row0, row1, wgt, G_DIST + 1),
             _interp(sc, row0, row1, wgt, G_DIST + 2), _interp(sc, row0, row1, wgt, G_DIST + 3))
 
