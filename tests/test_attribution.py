@@ -130,3 +130,12 @@ def test_attribute_cli_writes_its_report_and_refuses_bad_folders(campaign, tmp_p
     assert "does not belong to this spec" in err and "\n" not in err
     assert sorted(p.name for p in other.iterdir()) == ["flights.parquet", "spec.toml"]
     assert main(["attribute", str(out), "--max-lost", "0"]) == 2
+    capsys.readouterr()
+    older = tmp_path / "older"
+    older.mkdir()
+    (older / "spec.toml").write_text((out / "spec.toml").read_text())
+    table.assign(build_digest="0123456789abcdef").to_parquet(older / "flights.parquet")
+    assert main(["attribute", str(older)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "another quadftc build (build digest 0123456789abcdef" in err and "\n" not in err
+    assert sorted(p.name for p in older.iterdir()) == ["flights.parquet", "spec.toml"]

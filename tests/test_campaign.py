@@ -212,6 +212,68 @@ def test_output_folders_of_other_or_corrupt_campaigns_are_refused(tmp_path):
     assert sorted(p.name for p in (tmp_path / "y").iterdir()) == ["campaign.json"]
 
 
+def test_a_folder_flown_by_another_build_is_refused_and_left_untouched(tmp_path, monkeypatch):
+    """Same spec, other code (a source file or numba changed): resuming would mix two codes'
+    numbers in one table, so the folder is refused before anything is written."""
+    spec = parse_spec(spec_text(healthy=1, faulty=1, chunk=1))
+    out = tmp_path / "x"
+    run_campaign(spec, out)
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["build_digest"] == C.build_digest()
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    monkeypatch.setattr(C, "build_digest", lambda: "0123456789abcdef")
+    with pytest.raises(SpecError, match="another quadftc build .* this build 0123456789abcdef"):
+        run_campaign(spec, out)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_folder_without_a_build_digest_is_refused(tmp_path):
+    """A folder of a quadftc from before the digest cannot be shown to be this code's."""
+    spec = parse_spec(spec_text(healthy=1, faulty=0))
+    out = tmp_path / "x"
+    run_campaign(spec, out)
+    meta = json.loads((out / "campaign.json").read_text())
+    del meta["build_digest"]
+    (out / "campaign.json").write_text(json.dumps(meta))
+    with pytest.raises(SpecError, match="build digest None"):
+        run_campaign(spec, out)
+
+
+def test_a_chunk_of_another_build_is_flown_again(tmp_path):
+    spec = parse_spec(spec_text(chunk=4))
+    clean = run_campaign(spec, tmp_path / "clean")
+    out = tmp_path / "run"
+    run_campaign(spec, out)
+    path = C._chunk_path(out, 0, 1)
+    df = pd.read_parquet(path)
+    df["build_digest"] = "0123456789abcdef"
+    df["rmse_post_fault_m"] = 99.0  # what another code might have said
+    df.to_parquet(path, index=False)
+    assert C.pending(spec, out) == [(0, 1)]
+    pd.testing.assert_frame_equal(run_campaign(spec, out), clean)
+
+
+def test_the_build_digest_follows_the_source_and_the_libraries(tmp_path):
+    from quadftc._build import source_digest
+
+    (tmp_path / "pkg" / "sub").mkdir(parents=True)
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    (tmp_path / "pkg" / "sub" / "v.toml").write_text("mass_kg = 0.5\n")
+    base = source_digest(tmp_path / "pkg", ("numba 1",))
+    assert source_digest(tmp_path / "pkg", ("numba 1",)) == base
+    (tmp_path / "pkg" / "__pycache__").mkdir()
+    (tmp_path / "pkg" / "__pycache__" / "a.py").write_text("cached")
+    (tmp_path / "pkg" / "notes.txt").write_text("not source")
+    assert source_digest(tmp_path / "pkg", ("numba 1",)) == base
+    assert source_digest(tmp_path / "pkg", ("numba 2",)) != base
+    (tmp_path / "pkg" / "sub" / "v.toml").write_text("mass_kg = 0.51\n")
+    edited = source_digest(tmp_path / "pkg", ("numba 1",))
+    assert edited != base
+    (tmp_path / "pkg" / "sub" / "v.toml").rename(tmp_path / "pkg" / "v.toml")
+    assert source_digest(tmp_path / "pkg", ("numba 1",)) != edited  # a file's place counts
+    assert len(C.build_digest()) == 16
+
+
 def test_fault_free_spec_counts_its_false_alarms(tmp_path):
     from quadftc.studies.summary import summarise, write_summary
 

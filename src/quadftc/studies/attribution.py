@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .._build import build_digest
 from ..plant.disturbances import Uncertainty
 from ..simulation import simulate_batch
 from .campaign import Spec, SpecError, flight
@@ -86,6 +87,11 @@ def attribute(spec: Spec, table: Any, max_lost: int = MAX_LOST,
 
     if not 1 <= max_lost <= MAX_LOST:
         raise SpecError(f"max_lost must be 1 to {MAX_LOST}, got {max_lost}")
+    builds = set(table["build_digest"]) if "build_digest" in table.columns else {None}
+    if builds != {build_digest()}:
+        raise SpecError(f"the flights table was flown by another quadftc build (build digest "
+                        f"{', '.join(sorted(map(str, builds)))}, this build {build_digest()}): "
+                        "its lost flights are not this code's; run the campaign again")
     groups = {g.index: g for g in spec.groups}
     lost = lost_flights(table).sort_values(["group", "flight"]).head(max_lost)
     bad = sorted(set(int(g) for g in lost["group"]) - set(groups))

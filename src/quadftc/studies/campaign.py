@@ -32,6 +32,7 @@ import numpy as np
 from pydantic import ValidationError, field_validator
 
 from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
+from .._build import build_digest
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..control.mssc import MSSCConfig
@@ -506,6 +507,7 @@ def run_chunk(spec_text: str, group_index: int, chunk: int, threads: int | None 
         rows.append({**row, **m})
     df = _typed(pd.DataFrame(rows))
     df["quadftc_version"] = __version__
+    df["build_digest"] = build_digest()
     df["spec_name"] = spec.campaign.name
     df["spec_digest"] = spec.digest
     df["campaign_seed"] = spec.campaign.seed
@@ -554,8 +556,9 @@ def _write_chunk(df, path: Path) -> None:
 
 
 def _chunk_done(spec: Spec, out: Path, g: int, c: int) -> bool:
-    """A chunk on disk counts only when it is a complete Parquet file of this spec with the
-    chunk's flight count; anything else (empty, truncated, another spec) is flown again."""
+    """A chunk on disk counts only when it is a complete Parquet file of this spec and this
+    build with the chunk's flight count; anything else (empty, truncated, another spec or
+    build) is flown again."""
     p = _chunk_path(out, g, c)
     if not p.exists():
         return False
@@ -565,9 +568,11 @@ def _chunk_done(spec: Spec, out: Path, g: int, c: int) -> bool:
         meta = pq.read_metadata(p)
         if meta.num_rows != _flights_in(spec, g, c):
             raise ValueError("row count")
-        col = pq.read_table(p, columns=["spec_digest"]).column(0)
-        if set(col.to_pylist()) != {spec.digest}:
+        cols = pq.read_table(p, columns=["spec_digest", "build_digest"])
+        if set(cols.column(0).to_pylist()) != {spec.digest}:
             raise ValueError("digest")
+        if set(cols.column(1).to_pylist()) != {build_digest()}:
+            raise ValueError("build")
     except Exception:  # noqa: BLE001 - any unreadable chunk is flown again
         p.unlink()
         return False
@@ -581,7 +586,8 @@ def pending(spec: Spec, out: Path) -> list[tuple[int, int]]:
 
 def check_out(spec: Spec, out: Path) -> None:
     """Refuse, before anything is flown or written, an output folder that holds another
-    campaign or a corrupt one."""
+    campaign, a corrupt one, or one flown by another build (`build_digest`: its flights'
+    numbers are not this code's, so resuming would mix two codes in one table)."""
     meta = out / "campaign.json"
     if meta.is_symlink() or (meta.exists() and not meta.is_file()):
         raise SpecError(f"output folder {str(out)!r}: campaign.json is not a file")
@@ -595,6 +601,11 @@ def check_out(spec: Spec, out: Path) -> None:
         if digest != spec.digest:
             raise SpecError(f"output folder {str(out)!r} holds another campaign (spec digest "
                             f"{digest}, this spec {spec.digest}); use another --out")
+        build = old.get("build_digest") if isinstance(old, dict) else None
+        if build != build_digest():
+            raise SpecError(f"output folder {str(out)!r} holds flights of another quadftc "
+                            f"build (build digest {build}, this build {build_digest()}): "
+                            "resuming would mix two codes' numbers; use another --out")
     for sub in ("chunks",):
         p = out / sub
         if p.exists() and not p.is_dir():
@@ -608,7 +619,7 @@ def prepare_out(spec: Spec, out: Path) -> list[tuple[int, int]]:
     (out / "spec.toml").write_text(spec.text, encoding="utf-8")
     (out / "campaign.json").write_text(json.dumps(
         {"spec_digest": spec.digest, "name": spec.campaign.name, "quadftc_version": __version__,
-         "seed": spec.campaign.seed}, indent=2) + "\n")
+         "build_digest": build_digest(), "seed": spec.campaign.seed}, indent=2) + "\n")
     return pending(spec, out)
 
 
@@ -638,6 +649,11 @@ def run_dask(spec: Spec, out: Path, todo: list[tuple[int, int]], bar, client) ->
     for fut in as_completed(futures):
         g, c = futures[fut]
         df = fut.result()
+        theirs = set(df["build_digest"])
+        if theirs != {build_digest()}:
+            raise SpecError(f"a Dask worker runs another quadftc build (build digest "
+                            f"{', '.join(sorted(theirs))}, this build {build_digest()}); "
+                            "install the same quadftc, numpy and numba on every worker")
         _write_chunk(df, _chunk_path(out, g, c))
         bar.update(len(df))
 

@@ -1,0 +1,47 @@
+"""The build's fingerprint: what a stored flight's numbers depend on besides its inputs.
+
+A campaign's chunks are kept on disk so that an interrupted campaign resumes. A flight's
+numbers come from its spec and from the code that flew it: the package's source (and its
+preset files) and the numeric libraries that compile and run it. Chunks flown by another
+build must not be mixed with this one's, even when the version string is the same (a
+development tree, an edited preset), so each chunk and campaign.json carry this digest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+import sys
+from functools import lru_cache
+from pathlib import Path
+
+SOURCE_SUFFIXES = (".py", ".toml")
+
+
+def source_digest(root: Path, extra: tuple[str, ...] = ()) -> str:
+    """16 hex digits of SHA-256 over every source file under root (relative path and
+    bytes, in path order; __pycache__ skipped) and the strings in extra."""
+    h = hashlib.sha256()
+    files = sorted(p for p in root.rglob("*")
+                   if p.suffix in SOURCE_SUFFIXES and p.is_file()
+                   and "__pycache__" not in p.relative_to(root).parts)
+    for p in files:
+        rel = p.relative_to(root).as_posix().encode()
+        data = p.read_bytes()
+        h.update(len(rel).to_bytes(8, "little") + rel + len(data).to_bytes(8, "little") + data)
+    for s in extra:
+        b = s.encode()
+        h.update(len(b).to_bytes(8, "little") + b)
+    return h.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def build_digest() -> str:
+    """This process's build: the quadftc package's source, numpy's and numba's versions,
+    the Python version and the machine's architecture."""
+    import numba
+    import numpy as np
+
+    return source_digest(Path(__file__).resolve().parent,
+                         (f"numpy {np.__version__}", f"numba {numba.__version__}",
+                          f"python {sys.version_info[:3]}", f"machine {platform.machine()}"))
