@@ -89,6 +89,17 @@ def test_an_unstable_position_loop_is_refused_naming_it(ki):
         SpinConfig(ki=ki)
 
 
+@pytest.mark.parametrize("gains", [{"kd": 0.0}, {"kp": 0.0}, {"kp": 0.0, "kd": 0.0, "ki": 0.0},
+                                   {"kd": 0.0, "ki": 0.0}])
+def test_a_position_loop_that_cannot_return_to_the_path_is_refused_naming_it(gains):
+    """kd = 0: s^2 + kp is an undamped oscillation (with ki = 0 the PD part alone); kp = 0:
+    nothing pulls the position back. Before, kd = 0 with ki = 0 was flown."""
+    name = "kp" if "kp" in gains else "kd"
+    with pytest.raises(ValueError, match=f"SpinConfig {name}=0 must be above 0"):
+        SpinConfig(**gains)
+    assert SpinConfig(kp=1e-3, kd=1e-3, ki=0.0).kd == 1e-3  # small but positive: accepted
+
+
 def test_a_loop_without_integrator_never_starts_the_vertical_one():
     assert loop_rate(6.0, 4.5, 0.0) == 0.0
     assert vertical_integrator_start(replace(SpinConfig(), ki=0.0)) == np.inf

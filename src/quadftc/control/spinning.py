@@ -492,7 +492,12 @@ class SpinConfig:
 
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
-        # ki > 0 and ki < kp kd (ki = 0: no integrator, the PD part alone).
+        # ki > 0 and ki < kp kd (ki = 0: no integrator, the PD part alone, which needs kp,
+        # kd > 0: kd = 0 leaves an undamped oscillation, kp = 0 no hold on the position).
+        for name in ("kp", "kd"):
+            if not getattr(self, name) > 0.0:
+                raise InputError(f"SpinConfig {name}={getattr(self, name):g} must be above 0: "
+                                 "the position loop would not return to the path")
         ki = self.integral_gain
         if ki > 0.0 and not ki < self.kp * self.kd:
             raise InputError(f"SpinConfig ki={ki:g} must be below kp*kd="

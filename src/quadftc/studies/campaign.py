@@ -31,8 +31,8 @@ from typing import Annotated, Any, Literal, cast
 import numpy as np
 from pydantic import ValidationError, field_validator
 
-from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
 from .._build import build_digest
+from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..control.mssc import MSSCConfig
