@@ -467,10 +467,12 @@ class SpinConfig:
     more flights: docs/spinning-flight.md, section 3); 1 asks for no more than the rotors
     have. inertia_error: near the uncontrollable spin r* the two-rotor gains are chosen in
     flight among designs for I_z - (I_x + I_y) / 2 off the model's by up to this fraction
-    (seven hypotheses), by the coupling measured from the gyro since the switch (0: the
-    model's design only; docs/spinning-flight.md, section 2). asymmetry_error: each
-    principal moment may be off by this fraction (independently) when the weight on the
-    rates is raised against the asymmetric window (`rate_weight`; 0: q_rate as given).
+    (N_HYP = 13 hypotheses), by the coupling measured from the gyro since the switch (0: the
+    model's design only; default 0.6: about 2.2 sigma of that difference for inertia known
+    to 10 % per moment, 4.4 sigma for 5 %; docs/spinning-flight.md, section 2).
+    asymmetry_error: each principal moment may be off by this fraction (independently) when
+    the weight on the rates is raised against the asymmetric window (`rate_weight`; 0:
+    q_rate as given).
     """
 
     q_rate: Weight = 1.1
@@ -487,7 +489,7 @@ class SpinConfig:
     boost_time: Annotated[float, bounds(0.0, 60.0)] = 1.0
     boost_max_g: Annotated[float, bounds(0.0, 100.0)] = 1.5
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
-    inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
+    inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.6
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
 
     def __post_init__(self) -> None:
@@ -860,7 +862,8 @@ def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> Non
         k[2:4] -= (ke - np.sign(ke) * k_tilt) * eu
 
 
-N_HYP = 7  # inertia hypotheses of the adaptive band, evenly over +-inertia_error
+N_HYP = 13  # inertia hypotheses of the adaptive band, evenly over +-inertia_error (0.1 apart
+# at the default 0.6, as 7 were at 0.3: docs/spinning-flight.md, section 5)
 N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
 BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
 TRAP_LATCH = 0.4  # the raised tables fly past this fraction of trap_rate at the switch: the
@@ -902,6 +905,7 @@ class Hypotheses:
     K: np.ndarray
 
 
+DC_STEP = 0.02  # [-] step in g for the coupling's slope dc/dg at the model
 OM_STEP = 0.05  # relative change of the design's thrusts for c's slope in the rotor speed
 
 
@@ -940,7 +944,11 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
             rows[i, h] = _rate_rows(vh, w0, f0, N)
             cs[i, h] = u[i] @ rows[i, h][0] @ a[i]
         c0[i], cuu[i] = u[i] @ jw @ a[i], u[i] @ jw @ u[i]
-        dc[i] = (cs[i, -1] - cs[i, 0]) / (2.0 * G)
+        # c's slope in g at the model, from g = -DC_STEP: the secant over +-G is shorter
+        # where the triangle inequality holds I_z of the largest hypotheses down (`physical`
+        # from g = 0.38), and an estimate scaled by it is biased outwards.
+        c_lo = u[i] @ _rate_rows(hypothesis_vehicle(v, -DC_STEP), w0, f0, N)[0] @ a[i]
+        dc[i] = (u[i] @ jw @ a[i] - c_lo) / DC_STEP
         ct[i] = u[i] @ _rate_rows(v, w0, f0, (f0 / f0.sum())[:, None])[1][:, 0]
         up, dn = (u[i] @ _rate_rows(v, w0, f0 * (1.0 + s), N)[0] @ a[i]
                   for s in (OM_STEP, -OM_STEP))
@@ -1131,7 +1139,8 @@ TRAP_CALM_S = 0.5  # the raised tables give way once the deviation has stayed be
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_S = 0.05  # [s] of data before the estimate is used
 EST_MEMORY_S = 0.5  # [s] time constant of the estimate's forgetting
-EST_SE = 0.25  # used once its standard error is below this fraction of inertia_error
+EST_SE = 0.75  # used once its standard error is below this fraction of the hypotheses' spacing
+# (0.075 at the default 0.1 apart, what 0.25 of inertia_error was at +-0.3 with seven)
 
 
 @jit_inline
@@ -1184,13 +1193,14 @@ def _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt):
 @jit_inline
 def _g_of(st, G):
     """The least-squares g of the sums in st (kept in SS_G, SS_G_SE), clipped to +-G, or
-    -1e10 while its standard error is above EST_SE G."""
+    -1e10 while its standard error is above EST_SE times the hypotheses' spacing 2 G /
+    (N_HYP - 1)."""
     if st[SS_PP] <= 0.0:
         return -1e10
     g = st[SS_PR] / st[SS_PP]
     se = np.sqrt(max(st[SS_RR] - g * st[SS_PR], 0.0) / max(st[SS_N] - 1.0, 1.0) / st[SS_PP])
     st[SS_G], st[SS_G_SE] = g, se
-    if se > EST_SE * G:
+    if se > EST_SE * 2.0 * G / (N_HYP - 1):
         return -1e10
     return min(G, max(-G, g))
 
