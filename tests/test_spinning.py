@@ -686,6 +686,63 @@ def test_an_x450_campaign_flight_lost_to_its_inertia_error_survives_with_the_ban
     assert off["crashed"] and not on["crashed"]
 
 
+def test_a_campaign_flight_whose_estimate_passed_the_old_band_edge_survives_the_wider_one():
+    """Flight 29 of examples/mixed_latency.toml's `physical` on the figure-eight (motor 3, switch
+    after 74 ms, I_x / I_y = 1.22): its estimate fits g = -0.29 to -0.31 a second after the
+    switch (measured), the edge of the band's old +-0.3, and it is lost there; with the
+    default +-0.6 it flies (docs/spinning-flight.md, section 3, "The band widened")."""
+    from pathlib import Path
+
+    from quadftc._schema import replace
+    from quadftc.studies.campaign import flight as campaign_flight
+    from quadftc.studies.campaign import load_spec
+
+    spec = load_spec(Path(__file__).parents[1] / "examples" / "mixed_latency.toml")
+    group = next(g for g in spec.groups if g.vehicle == "physical" and g.path == "figure8")
+    scn, _ = campaign_flight(spec, group, 29)
+    assert SpinConfig().inertia_error == 0.6
+    old = simulate(scn.with_(spin=replace(scn.spin, inertia_error=0.3))).metrics
+    new = simulate(scn).metrics
+    assert old["crashed"] and not new["crashed"]
+
+
+def test_the_couplings_slope_in_g_is_the_closed_forms_on_plus():
+    """On '+' with rotor 1 lost the unactuated row is q' = ((I_z - I_x) r + J_tp Om) p / I_y
+    (test_reduced_model_on_plus_is_the_closed_form), and g moves I_z by g (I_z - (I_x + I_y)
+    / 2), so dc/dg = r (I_z - (I_x + I_y) / 2) / I_y at every band row, whatever the band's
+    width. The secant over +-0.6 was 0.82 of it on `physical`: the triangle inequality holds
+    the hypotheses' I_z from g = 0.38, and every estimate came out 1.22 times too far."""
+    from quadftc.control.spinning import _tables, hypotheses
+
+    ix, iy, iz = PHYSICAL.inertia_kg_m2
+    for width in (0.3, 0.6):
+        cfg = SpinConfig(inertia_error=width)
+        rs, points, K, _, own = _tables(PHYSICAL, 1, cfg)
+        hy = hypotheses(PHYSICAL, 1, cfg, rs, points, K, own)
+        assert hy.band.sum() >= 5
+        for i in np.flatnonzero(hy.band):
+            want = abs(rs[i]) * (iz - 0.5 * (ix + iy)) / iy
+            assert abs(hy.dc[i]) == pytest.approx(want, rel=1e-3), (width, rs[i])
+
+
+@pytest.mark.parametrize("se,used", [(0.07, True), (0.08, False)])
+def test_the_estimate_is_used_once_its_standard_error_is_under_the_hypotheses_spacing(se, used):
+    """The gate is 0.75 of the spacing 2 G / (N_HYP - 1): 0.075 at the default +-0.6 and 13
+    hypotheses, as a quarter of +-0.3 was with seven. Sums made for g = 0.2 with standard
+    error se (n samples, phi^2 sum P: se^2 = residual / (n - 1) / P)."""
+    from quadftc.control import spinning as S
+
+    assert S.N_HYP == 13 and 0.75 * 2 * 0.6 / (S.N_HYP - 1) == pytest.approx(0.075)
+    st = np.zeros(S.N_SPIN_STATE)
+    n, P, g = 101.0, 1.0, 0.2
+    st[S.SS_PP], st[S.SS_PR], st[S.SS_N] = P, g * P, n
+    st[S.SS_RR] = g * g * P + se * se * (n - 1.0) * P  # residual sum se^2 (n - 1) P
+    out = S._g_of(st, 0.6)
+    assert st[S.SS_G_SE] == pytest.approx(se, rel=1e-9)
+    expected = g if used else -1e10  # -1e10: not yet used
+    assert out == pytest.approx(expected)
+
+
 @pytest.mark.parametrize("g", [-0.2, 0.0, 0.2])
 def test_the_x450_estimate_is_ready_before_it_reaches_the_band(g):
     """The x450 crosses its band (12.4-21.7 rad/s) about 0.5-1 s after the loss; 0.3 s after
