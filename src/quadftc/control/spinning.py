@@ -863,7 +863,8 @@ def _cap_row(k: np.ndarray, d: DesignPoint, k_rate: float, k_tilt: float) -> Non
 
 
 N_HYP = 13  # inertia hypotheses of the adaptive band, evenly over +-inertia_error (0.1 apart
-# at the default 0.6, as 7 were at 0.3: docs/spinning-flight.md, section 5)
+# at the default 0.6, as 7 were at 0.3: docs/spinning-flight.md, section 3, "The band
+# widened")
 N_HK = 5  # their gains on (dp, dq, e1, e2, du1) of the one input
 BAND_WIDEN = 1.1  # the band spans the hypotheses' r*, this factor wider on each side
 TRAP_LATCH = 0.4  # the raised tables fly past this fraction of trap_rate at the switch: the
