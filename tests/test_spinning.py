@@ -732,7 +732,8 @@ def test_the_estimate_is_used_once_its_standard_error_is_under_the_hypotheses_sp
     error se (n samples, phi^2 sum P: se^2 = residual / (n - 1) / P)."""
     from quadftc.control import spinning as S
 
-    assert S.N_HYP == 13 and 0.75 * 2 * 0.6 / (S.N_HYP - 1) == pytest.approx(0.075)
+    spacing = 2.0 * SpinConfig().inertia_error / (S.N_HYP - 1)
+    assert S.N_HYP == 13 and S.EST_SE * spacing == pytest.approx(0.075)
     st = np.zeros(S.N_SPIN_STATE)
     n, P, g = 101.0, 1.0, 0.2
     st[S.SS_PP], st[S.SS_PR], st[S.SS_N] = P, g * P, n

@@ -18,21 +18,30 @@ from pathlib import Path
 SOURCE_SUFFIXES = (".py", ".toml")
 
 
-def source_digest(root: Path, extra: tuple[str, ...] = ()) -> str:
-    """16 hex digits of SHA-256 over every source file under root (relative path and
-    bytes, in path order; __pycache__ skipped) and the strings in extra."""
+def files_digest(root: Path, files, extra: tuple[str, ...] = ()) -> str:
+    """SHA-256 (hex) over files (each its path relative to root and its bytes, in path
+    order, every field length-prefixed) and the strings in extra. Also the compiled core's
+    cache stamp (`quadftc._jit.core_stamp`)."""
     h = hashlib.sha256()
-    files = sorted(p for p in root.rglob("*")
-                   if p.suffix in SOURCE_SUFFIXES and p.is_file()
-                   and "__pycache__" not in p.relative_to(root).parts)
-    for p in files:
-        rel = p.relative_to(root).as_posix().encode()
-        data = p.read_bytes()
-        h.update(len(rel).to_bytes(8, "little") + rel + len(data).to_bytes(8, "little") + data)
-    for s in extra:
-        b = s.encode()
+
+    def put(b: bytes) -> None:
         h.update(len(b).to_bytes(8, "little") + b)
-    return h.hexdigest()[:16]
+
+    for p in sorted(set(files)):
+        put(p.relative_to(root).as_posix().encode())
+        put(p.read_bytes())
+    for s in extra:
+        put(s.encode())
+    return h.hexdigest()
+
+
+def source_digest(root: Path, extra: tuple[str, ...] = ()) -> str:
+    """16 hex digits of `files_digest` over every source file under root (__pycache__
+    skipped) and the strings in extra."""
+    files = [p for p in root.rglob("*")
+             if p.suffix in SOURCE_SUFFIXES and p.is_file()
+             and "__pycache__" not in p.relative_to(root).parts]
+    return files_digest(root, files, extra)[:16]
 
 
 @lru_cache(maxsize=1)

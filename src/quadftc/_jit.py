@@ -17,13 +17,14 @@ branches. The loop works on borrowed views (no memory-info, so a reference count
 check): 69,183 -> 153 a flight, the 50 s flight 39 -> 21 ms, results bit-identical.
 """
 
-import hashlib
 import re
 from pathlib import Path
 
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from ._build import files_digest
 
 FASTMATH: set[str] = set()
 jit = njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -110,11 +111,7 @@ def core_sources(root: Path = _ROOT) -> list[Path]:
 
 def core_stamp(root: Path = _ROOT) -> str:
     """A digest of the contents of core_sources(root) and of root's _jit.py."""
-    h = hashlib.sha256()
-    for p in sorted(set(core_sources(root)) | {root / "_jit.py"}):
-        h.update(p.relative_to(root).as_posix().encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()
+    return files_digest(root, [*core_sources(root), root / "_jit.py"])
 
 
 _STAMP = core_stamp()

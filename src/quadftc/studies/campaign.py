@@ -601,7 +601,7 @@ def check_out(spec: Spec, out: Path) -> None:
         if digest != spec.digest:
             raise SpecError(f"output folder {str(out)!r} holds another campaign (spec digest "
                             f"{digest}, this spec {spec.digest}); use another --out")
-        build = old.get("build_digest") if isinstance(old, dict) else None
+        build = old.get("build_digest")  # old is a dict: old["spec_digest"] was read
         if build != build_digest():
             raise SpecError(f"output folder {str(out)!r} holds flights of another quadftc "
                             f"build (build digest {build}, this build {build_digest()}): "
