@@ -317,11 +317,12 @@ def test_campaign_prints_its_plan_and_refuses_what_memory_cannot_hold(tmp_path, 
     assert not (tmp_path / "big").exists()
 
 
-def test_plan_adds_one_spin_design_per_vehicle_to_the_flights_compute(monkeypatch):
+def test_plan_adds_one_spin_design_per_vehicle_to_the_flights_compute(monkeypatch, tmp_path):
     """Estimate = flights x duration x CORE_S_PER_SIM_S / cores, plus SPIN_DESIGN_S for each
-    vehicle a spin pair flies (its gain tables are designed once per process); nothing
+    vehicle a spin pair flies whose tables the design cache does not hold yet; nothing
     to fly costs nothing."""
     monkeypatch.setattr(C.os, "sched_getaffinity", lambda _: {0, 1}, raising=False)
+    monkeypatch.setenv("QUADFTC_CACHE_DIR", str(tmp_path))  # empty: nothing designed yet
     two = parse_spec(spec_text(duration=10.0, vehicles='["physical", "x450"]',
                                paths='["paper", "hover"]'))
     flights = 50
@@ -329,6 +330,9 @@ def test_plan_adds_one_spin_design_per_vehicle_to_the_flights_compute(monkeypatc
     assert C.plan(two, flights)["seconds"] == pytest.approx(compute + 2 * C.SPIN_DESIGN_S,
                                                              rel=1e-12)
     assert C.plan(two, 0)["seconds"] == 0.0
+    monkeypatch.setattr(C, "tables_kept", lambda v, cfg: v.name == "x450")
+    assert C.plan(two, flights)["seconds"] == pytest.approx(compute + C.SPIN_DESIGN_S,
+                                                             rel=1e-12)
     mssc = parse_spec(spec_text(duration=10.0).replace('controller = "spin"',
                                                        'controller = "aftc"'))
     assert C.plan(mssc, flights)["seconds"] == pytest.approx(compute, rel=1e-12)

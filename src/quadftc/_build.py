@@ -46,11 +46,14 @@ def source_digest(root: Path, extra: tuple[str, ...] = ()) -> str:
 
 @lru_cache(maxsize=1)
 def build_digest() -> str:
-    """This process's build: the quadftc package's source, numpy's and numba's versions,
-    the Python version and the machine's architecture."""
+    """This process's build: the quadftc package's source, numpy's, numba's and scipy's
+    versions (scipy solves the gain tables), the Python version and the machine's
+    architecture."""
     import numba
     import numpy as np
+    import scipy
 
     return source_digest(Path(__file__).resolve().parent,
                          (f"numpy {np.__version__}", f"numba {numba.__version__}",
+                          f"scipy {scipy.__version__}",
                           f"python {sys.version_info[:3]}", f"machine {platform.machine()}"))

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 from scipy.optimize import minimize
 
+from .._cache import cached_array, path_of
 from .._jit import jit_inline
 from .._schema import InputError, PhysicsWarning, bounds, frozen
 from ..paths.evaluate import REF_POS
@@ -1073,6 +1074,20 @@ N_SPIN = S_BLOCKS + 2 * N_RAISED
 
 @lru_cache(maxsize=64)
 def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    """The packed tables of (model, cfg): this process's copy, else the disk cache's
+    (quadftc._cache: designed once per vehicle, configuration and build), else designed."""
+    return cached_array("spin", (repr(model), repr(cfg)), (N_SPIN,),
+                        lambda: _design(model, cfg))
+
+
+def tables_kept(model: Vehicle, cfg: SpinConfig) -> bool:
+    """Whether the disk cache holds the tables of (model, cfg) for this build, so that
+    pack_spin reads them instead of designing them."""
+    path = path_of("spin", (repr(model), repr(cfg)))
+    return path is not None and path.is_file()
+
+
+def _design(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros(N_SPIN)
     out[S_KP], out[S_KD], out[S_KI] = cfg.kp, cfg.kd, cfg.integral_gain
     out[S_TAN_TILT] = np.tan(cfg.tilt_max)  # the tick needs only the tangent
@@ -1089,7 +1104,6 @@ def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
         if np.isfinite(w):
             _pack_block(out, model, lost, cfg, S_BLOCKS + N_RAISED + (lost - 1) * N_BLOCK,
                         _raise(model, lost, cfg))
-    out.flags.writeable = False
     return out
 
 
@@ -1122,7 +1136,8 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
 
 
 def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
-    """Packed gains and tables (cached per model and config: they cost about a second)."""
+    """Packed gains and tables (kept per model, config and build, in the process and on disk:
+    designing them costs seconds, quadftc._cache)."""
     return _packed(model, cfg).copy()
 
 

@@ -36,7 +36,7 @@ from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, repla
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..control.mssc import MSSCConfig
-from ..control.spinning import SpinConfig
+from ..control.spinning import SpinConfig, tables_kept
 from ..fdi.detection import DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..paths import check_feasible, load_path
@@ -733,10 +733,10 @@ BYTES_PER_ROW = 2_000  # a flight's row in pandas, strings included (measured: 1
 # [s] compute per simulated second on one core: make bench, 2026-12-15, 50 runs of 50 s per
 # second in a batch on two cores (until then 4.6e-4, from before the loop's geometry as data).
 CORE_S_PER_SIM_S = 8.0e-4
-# [s] designing one vehicle's spin gain tables (four lost rotors, about 90 frozen LQR designs
-# each), paid once per process and vehicle: measured 0.28 s on `physical`, 1.24 s on `x450`
-# (2026-12-15, free machine); the slower one is used.
-SPIN_DESIGN_S = 1.25
+# [s] designing one vehicle's spin gain tables (four lost rotors: frozen LQR designs, the
+# band's hypotheses), paid once per vehicle, configuration and build (the disk cache,
+# quadftc._cache): measured 2.9 s on `physical`, 2.4 s on `x450` (2026-12-22, free machine).
+SPIN_DESIGN_S = 3.0
 
 
 def available_memory() -> int:
@@ -758,8 +758,8 @@ def plan(spec: Spec, todo_flights: int) -> dict[str, float]:
                 else os.cpu_count() or 1)
     seconds = todo_flights * spec.campaign.duration_s * CORE_S_PER_SIM_S / cores
     if todo_flights:
-        seconds += SPIN_DESIGN_S * len({g.vehicle for g in spec.groups
-                                        if g.pair.controller == "spin"})
+        designs = {(g.vehicle, g.pair.spin) for g in spec.groups if g.pair.controller == "spin"}
+        seconds += SPIN_DESIGN_S * sum(not tables_kept(_vehicle(v), cfg) for v, cfg in designs)
     path_bytes = max(path_table(load_path(p), spec.campaign.duration_s).nbytes
                      for p in spec.campaign.paths)
     chunk = spec.campaign.chunk_size * (path_bytes + 64_000)
