@@ -274,6 +274,24 @@ def test_the_build_digest_follows_the_source_and_the_libraries(tmp_path):
     assert len(C.build_digest()) == 16
 
 
+@pytest.mark.parametrize("library", ["numpy", "numba", "scipy"])
+def test_the_build_digest_changes_with_each_numeric_librarys_version(monkeypatch, library):
+    """scipy solves the spinning controller's tables, numba compiles the core, numpy runs
+    both: another version of any of them is another build."""
+    import importlib
+
+    from quadftc import _build
+
+    mod = importlib.import_module(library)
+    base = _build.build_digest()
+    _build.build_digest.cache_clear()
+    monkeypatch.setattr(mod, "__version__", mod.__version__ + ".other")
+    try:
+        assert _build.build_digest() != base
+    finally:
+        _build.build_digest.cache_clear()
+
+
 def test_fault_free_spec_counts_its_false_alarms(tmp_path):
     from quadftc.studies.summary import summarise, write_summary
 

@@ -108,14 +108,27 @@ def test_an_unwritable_cache_warns_once_and_still_flies_the_designed_tables(tmp_
 
 
 def test_an_interrupted_write_leaves_no_file(cache, fake, monkeypatch):
+    """Nothing is under a .npy name while it is written (a process killed there, where no
+    handler runs, leaves no half file), and an interrupt removes the temporary one."""
+    seen = []
+
     def interrupted(f, a, allow_pickle):
         f.write(b"\x93NUMPY")
+        seen.append(list(cache.rglob("*.npy")))
         raise KeyboardInterrupt
 
     monkeypatch.setattr(_cache.np, "save", interrupted)
     with pytest.raises(KeyboardInterrupt):
         S.pack_spin(V, CFG)
-    assert [p for p in cache.rglob("*") if p.is_file()] == []
+    assert seen == [[]] and [p for p in cache.rglob("*") if p.is_file()] == []
+
+
+def test_tables_kept_says_whether_pack_spin_will_read_them(cache, fake, monkeypatch):
+    assert not S.tables_kept(V, CFG)
+    S.pack_spin(V, CFG)
+    assert S.tables_kept(V, CFG) and not S.tables_kept(V, S.SpinConfig(kp=5.0))
+    monkeypatch.setenv(_cache.ENV, "")
+    assert not S.tables_kept(V, CFG)
 
 
 def test_the_cache_root_comes_from_the_environment_or_the_user_cache(monkeypatch, tmp_path):
