@@ -201,6 +201,17 @@ def test_a_damaged_chunk_is_flown_again(tmp_path, damage):
     pd.testing.assert_frame_equal(df, clean)
 
 
+def test_the_cli_counts_a_damaged_chunk_among_the_flights_to_fly(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(spec_text(chunk=4))
+    out = tmp_path / "o"
+    assert main(["campaign", str(p), "--out", str(out)]) == 0
+    C._chunk_path(out, 0, 1).write_bytes(b"")
+    capsys.readouterr()
+    assert main(["campaign", str(p), "--out", str(out)]) == 0
+    assert "8 flights (4 to fly)" in capsys.readouterr().err
+
+
 def test_output_folders_of_other_or_corrupt_campaigns_are_refused(tmp_path):
     run_campaign(parse_spec(spec_text(healthy=1, faulty=0)), tmp_path / "x")
     with pytest.raises(SpecError, match="another campaign"):

@@ -773,8 +773,7 @@ def run_campaign_cli(spec_file: str, out: Path, scheduler: str | None, say) -> i
 
     spec = load_spec(spec_file)
     check_out(spec, out)
-    todo = sum(_flights_in(spec, g, c) for g, c in chunks(spec)
-               if not _chunk_path(out, g, c).exists())
+    todo = sum(_flights_in(spec, g, c) for g, c in pending(spec, out))
     p = plan(spec, todo)
     avail = available_memory()
     if p["memory_bytes"] > avail:
