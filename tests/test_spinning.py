@@ -780,3 +780,32 @@ def test_the_estimate_takes_no_data_outside_the_frozen_spins_linear_range():
         assert bool(st[S.SS_PP] > 0.0) == taken
         if taken:
             assert st[S.SS_G] == pytest.approx(0.2, abs=0.01)
+
+
+def test_the_relaxed_hovers_jacobian_is_scipys_forward_difference_and_the_derivative():
+    """forward_jacobian (what SLSQP gets instead of its own differences): scipy's 2-point
+    differences at the same absolute step, bit for bit, and within the step's truncation and
+    rounding error of the exact Jacobian of a smooth function (also at |x| = 1e9, where the
+    step falls back to a relative one)."""
+    from scipy.optimize._numdiff import approx_derivative  # what SLSQP differences with
+
+    from quadftc.control.spinning import FD_STEP, forward_jacobian
+
+    def f(x):
+        return np.array([x[0] ** 2 * x[1], np.sin(x[1]) + x[2], x[0] * x[2] ** 3])
+
+    def exact(x):
+        return np.array([[2 * x[0] * x[1], x[0] ** 2, 0.0],
+                         [0.0, np.cos(x[1]), 1.0],
+                         [x[2] ** 3, 0.0, 3 * x[0] * x[2] ** 2]])
+
+    rng = np.random.default_rng(3)
+    below_two = np.nextafter(2.0, 0.0)  # x + step crosses into the next binade: it rounds
+    for x in [*rng.uniform(-2, 2, (20, 3)), np.array([0.0, -0.0, 1e-300]),
+              np.array([below_two, -below_two, np.nextafter(1.0, 0.0)])]:
+        ours = forward_jacobian(f, x)
+        assert ours.tobytes() == approx_derivative(f, x, method="2-point",
+                                                   abs_step=FD_STEP).tobytes()
+        assert ours == pytest.approx(exact(x), abs=1e-6 * (1 + np.abs(x).max() ** 3))
+    big = np.array([1e9, -1e9, 1.0])
+    assert forward_jacobian(lambda x: x ** 2 / 2, big) == pytest.approx(np.diag(big), rel=1e-6)

@@ -154,6 +154,26 @@ def _rates_dot(v: Vehicle, vp: np.ndarray, w, f: np.ndarray) -> tuple[float, flo
     return rate_model(w[0], w[1], w[2], tau[0], tau[1], tau[2], _net(v, f), vp)  # type: ignore[call-arg]
 
 
+FD_STEP = float(np.sqrt(np.finfo(float).eps))  # [-] SLSQP's default finite-difference step
+
+
+def forward_jacobian(fun, x: np.ndarray) -> np.ndarray:
+    """d fun / d x (a row per output of fun) by forward differences with SLSQP's default
+    absolute step FD_STEP (relative where x is too large for it to move x): the differences
+    scipy takes when SLSQP is given no Jacobian, without their per-call overhead (most of a
+    hard relaxed hover's time; its tables came out bit for bit the same)."""
+    x = np.asarray(x, dtype=float)
+    f0 = np.atleast_1d(fun(x))
+    h = np.where((x + FD_STEP) - x == 0.0,
+                 FD_STEP * np.where(x >= 0.0, 1.0, -1.0) * np.maximum(1.0, np.abs(x)), FD_STEP)
+    jac = np.empty((f0.size, x.size))
+    for i in range(x.size):
+        xi = x.copy()
+        xi[i] = x[i] + h[i]
+        jac[:, i] = (np.atleast_1d(fun(xi)) - f0) / ((x[i] + h[i]) - x[i])
+    return jac
+
+
 def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | None = None,
                   guess: RelaxedHover | None = None) -> RelaxedHover:
     """A relaxed hover after losing rotor `lost`, the one with the least (p, q) (none for two
@@ -219,11 +239,18 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
     else:
         x0 = [p0, q0, fa0, fc0]
     nonneg = (lambda x: x[2:]) if free_o else (lambda x: x[-2:])
+
+    def least_rates(x):
+        return x[0] ** 2 + x[1] ** 2
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = minimize(lambda x: x[0] ** 2 + x[1] ** 2, x0, method="SLSQP",
-                       constraints=[{"type": "eq", "fun": balance},
-                                    {"type": "ineq", "fun": nonneg}],
+        res = minimize(least_rates, x0, method="SLSQP",
+                       jac=lambda x: forward_jacobian(least_rates, x)[0],
+                       constraints=[{"type": "eq", "fun": balance,
+                                     "jac": lambda x: forward_jacobian(balance, x)},
+                                    {"type": "ineq", "fun": nonneg,
+                                     "jac": lambda x: forward_jacobian(nonneg, x)}],
                        options={"maxiter": 200, "ftol": 1e-13})
     p, q, r, f = unpack(res.x)
     pair_mean = 0.5 * (f[a - 1] + f[c - 1])
