@@ -808,4 +808,6 @@ def test_the_relaxed_hovers_jacobian_is_scipys_forward_difference_and_the_deriva
                                                    abs_step=FD_STEP).tobytes()
         assert ours == pytest.approx(exact(x), abs=1e-6 * (1 + np.abs(x).max() ** 3))
     big = np.array([1e9, -1e9, 1.0])
+    assert forward_jacobian(f, big).tobytes() == approx_derivative(
+        f, big, method="2-point", abs_step=FD_STEP).tobytes()
     assert forward_jacobian(lambda x: x ** 2 / 2, big) == pytest.approx(np.diag(big), rel=1e-6)
