@@ -1,8 +1,9 @@
 """An on-disk cache of designed tables, so that a vehicle is designed once per build.
 
-The spinning controller's gain tables take seconds to design (2-3 s for `physical`, 17 s for
-the Crazyflie on a free machine: frozen LQR designs, relaxed hovers by SLSQP) and every
-process used to design them again: each `quadftc run`, each campaign on each worker. They
+The spinning controller's gain tables take seconds to design (2-3 s for `physical` on a free
+machine, 16 s for the Crazyflie on a loaded one: frozen LQR designs, relaxed hovers by
+SLSQP), and every process used to design them again: each `quadftc run`, each campaign on
+each worker. They
 are a pure function of the vehicle, the configuration and the code (with the scipy that
 solved them), so they are kept as .npy files named by a SHA-256 of all of these: an edit to
 the package, another scipy or numpy, or another vehicle is another file, never a stale table.
