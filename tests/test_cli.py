@@ -449,3 +449,19 @@ def test_the_components_benchmark_runs_on_the_loops_signatures(capsys):
     parts = mod.main(ticks=20, repeats=1)
     assert len(parts) == 9 and all(ms > 0.0 for ms in parts.values())
     assert "ms per 20 ticks" in capsys.readouterr().out
+
+
+def test_a_spin_run_warns_when_the_lost_motors_steady_spin_is_beyond_the_limits(tmp_path,
+                                                                                capsys):
+    """x500: every loss leaves its fastest rotor at 99 % of its top speed (above the 90 %
+    headroom): one warning line naming the motor and the number, and the run still flies;
+    `physical`'s losses are within the limits: no warning."""
+    args = ["--controller", "spin", "--fault", "motor=2,type=loss,at=1", "--duration", "1.5",
+            "--path", "hover"]
+    run(tmp_path, "--vehicle", "x500", *args, name="x500")
+    err = capsys.readouterr().err.splitlines()
+    warned = [line for line in err if line.startswith("quadftc: warning:")]
+    assert len(warned) == 1 and "after losing motor 2" in warned[0]
+    assert "fastest rotor at 99 % of its top speed, above 90 %" in warned[0]
+    run(tmp_path, "--vehicle", "physical", *args, name="physical")
+    assert "warning" not in capsys.readouterr().err

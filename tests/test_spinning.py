@@ -811,3 +811,43 @@ def test_the_relaxed_hovers_jacobian_is_scipys_forward_difference_and_the_deriva
     assert forward_jacobian(f, big).tobytes() == approx_derivative(
         f, big, method="2-point", abs_step=FD_STEP).tobytes()
     assert forward_jacobian(lambda x: x ** 2 / 2, big) == pytest.approx(np.diag(big), rel=1e-6)
+
+
+def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path,
+                                                                        monkeypatch):
+    """recovery_limits: per lost motor the plan's feasibility and its two ratios to the limits
+    (crazyflie: both missed; physical: both met); a second process reads them from the design
+    cache without planning; a motor with no relaxed hover reads inf and says so."""
+    import quadftc.control.spinning as S
+
+    monkeypatch.setenv("QUADFTC_CACHE_DIR", str(tmp_path))
+    S.recovery_limits.cache_clear()
+    cfg = SpinConfig()
+    for name in ("crazyflie", "physical"):
+        v = preset(name)
+        lim = S.recovery_limits(v, cfg)
+        for k in range(1, 5):
+            plan = recovery_plan(v, k, cfg)
+            spin, speed = S._limit_ratios(plan.steady, cfg)
+            assert tuple(lim[k - 1]) == (float(plan.feasible), spin, speed)
+            assert (S.beyond_limits(v, cfg, k) is None) == plan.feasible
+    assert S.beyond_limits(preset("crazyflie"), cfg, 1).startswith(
+        "crazyflie: after losing motor 1 the steady spin is beyond the limits (body rate 47.3")
+    S.recovery_limits.cache_clear()
+
+    def no_plan(*_):
+        raise AssertionError("planned again")
+
+    monkeypatch.setattr(S, "recovery_plan", no_plan)
+    assert S.beyond_limits(preset("physical"), cfg, 3) is None
+    S.recovery_limits.cache_clear()
+
+    def no_hover(v, lost, cfg):
+        raise ValueError("no relaxed hover")
+
+    monkeypatch.setattr(S, "recovery_plan", no_hover)
+    odd = preset("physical").with_(mass_kg=0.51)
+    assert S.recovery_limits(odd, cfg)[0].tolist() == [0.0, np.inf, np.inf]
+    assert S.beyond_limits(odd, cfg, 2) == ("physical: after losing motor 2 there is no "
+                                            "relaxed hover at all")
+    S.recovery_limits.cache_clear()

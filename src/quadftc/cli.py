@@ -369,10 +369,25 @@ def _dump(obj) -> str:
     return json.dumps(obj, indent=2, allow_nan=False) + "\n"
 
 
+def _warn_beyond_limits(scn, motors) -> None:
+    """One warning per motor whose loss leaves scn's vehicle a steady spin beyond the spinning
+    controller's limits (read from the design cache where it has them)."""
+    from ._schema import warn
+    from .control.spinning import beyond_limits
+
+    for motor in motors:
+        why = beyond_limits(scn.vehicle, scn.spin, motor)
+        if why:
+            warn(why)
+
+
 def _cmd_run(a: argparse.Namespace) -> int:
     scn = _scenario_from_args(a)
     out = _check_out(a.out)
     from .simulation import simulate
+
+    if scn.scheme == "spin":
+        _warn_beyond_limits(scn, sorted({f.motor for f in scn.faults}))
 
     res = simulate(scn)
 
@@ -445,8 +460,9 @@ def _cmd_envelope(a: argparse.Namespace) -> int:
         raise InputError(f"--max-delay / --delay-step gives {steps + 1} delays (at most 1000)")
     delays = [round(i * a.delay_step, 6) for i in range(steps + 1)]
     times = a.fault_times or list(E.DEFAULT_FAULT_TIMES_S)
-    E.envelope_scenarios(vehicle, path, delays, times)  # every input checked before flying
+    scns = E.envelope_scenarios(vehicle, path, delays, times)  # every input checked first
     out = _check_out(a.out)
+    _warn_beyond_limits(scns[0], range(1, 5))
     total = len(delays) * len(times) * 4
     _say(f"quadftc envelope: {total} flights ({len(delays)} delays x {len(times)} fault times "
          f"x 4 motors) on {vehicle.name}")

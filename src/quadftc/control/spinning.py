@@ -1039,6 +1039,47 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
     return Hypotheses(u, a, c0, dc, ct, cuu, dct, om0, t0, band, K)
 
 
+L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
+
+
+@lru_cache(maxsize=64)
+def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    """Per lost motor (row k - 1): whether recovery_plan's steady spin meets cfg's limits (1
+    or 0), its body rate over cfg.spin_limit and its fastest rotor's share of the top speed
+    over HEADROOM (> 1: that limit missed; inf: no relaxed hover at all). Kept in the design
+    cache beside the tables, so that a warning costs no design (read-only)."""
+    return cached_array("plan", (repr(v), repr(cfg)), (N_ROTORS, 3), lambda: _limits(v, cfg))
+
+
+def _limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    out = np.full((N_ROTORS, 3), np.inf)
+    out[:, L_FEASIBLE] = 0.0
+    for k in range(1, N_ROTORS + 1):
+        try:
+            plan = recovery_plan(v, k, cfg)
+        except ValueError:
+            continue
+        out[k - 1] = (float(plan.feasible), *_limit_ratios(plan.steady, cfg))
+    return out
+
+
+def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
+    """Why the spinning controller is not expected to recover v after losing `motor`, or None
+    when the steady spin it would fly meets cfg's limits (recovery_limits)."""
+    feasible, spin, speed = recovery_limits(v, cfg)[motor - 1]
+    if feasible:
+        return None
+    if not np.isfinite(spin):
+        return f"{v.name}: after losing motor {motor} there is no relaxed hover at all"
+    missed = ([f"body rate {spin * cfg.spin_limit:.1f} rad/s, above {cfg.spin_limit:.1f}"]
+              if spin > 1.0 else []) + (
+        [f"fastest rotor at {100 * speed * HEADROOM:.0f} % of its top speed, above "
+         f"{100 * HEADROOM:.0f} %"] if speed > 1.0 else [])
+    return (f"{v.name}: after losing motor {motor} the steady spin is beyond the limits "
+            f"({'; '.join(missed)}): the spinning controller is not expected to keep it "
+            f"flying (quadftc vehicle {v.name}; docs/spinning-flight.md)")
+
+
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
     """One line per motor: the steady relaxed hover the spinning controller would fly after
     that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
