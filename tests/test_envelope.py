@@ -48,10 +48,11 @@ def test_a_longer_latency_does_not_help_and_zero_latency_survives():
     assert "the MSSC flies in its incremental form (low-pass 10.0 ms)" in text
 
 
-def test_envelope_cli_writes_table_figure_and_summary(tmp_path):
+def test_envelope_cli_writes_table_figure_and_summary(tmp_path, capsys):
     out = tmp_path / "env"
     assert main(["envelope", "--vehicle", "x450", "--max-delay", "0.05", "--delay-step",
                  "0.05", "--fault-times", "15", "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err  # the x450's plans meet their limits
     rows = list(csv.DictReader(open(out / "envelope.csv")))
     assert len(rows) == 8 and {r["motor"] for r in rows} == {"1", "2", "3", "4"}
     assert (out / "envelope.png").stat().st_size > 10_000
@@ -233,3 +234,12 @@ def test_envelope_gives_each_motors_tip_from_the_vehicle():
         row = next(ln for ln in text.splitlines() if ln.startswith(f"| {k} |"))
         assert row.endswith(f"| {a:.0f} rad/s^2 ({np.degrees(a * 0.01 / 2):.0f} deg, "
                             f"{a * 0.1:.1f} rad/s at 100 ms) |")
+
+
+def test_envelope_cli_warns_for_each_motor_whose_steady_spin_is_beyond_the_limits(tmp_path,
+                                                                                 capsys):
+    assert main(["envelope", "--vehicle", "x500", "--max-delay", "0", "--fault-times", "15",
+                 "--out", str(tmp_path / "env")]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines()
+              if line.startswith("quadftc: warning: x500: after losing motor")]
+    assert [line.split("motor ")[1][0] for line in warned] == ["1", "2", "3", "4"]
