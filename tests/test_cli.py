@@ -465,3 +465,6 @@ def test_a_spin_run_warns_when_the_lost_motors_steady_spin_is_beyond_the_limits(
     assert "fastest rotor at 99 % of its top speed, above 90 %" in warned[0]
     run(tmp_path, "--vehicle", "physical", *args, name="physical")
     assert "warning" not in capsys.readouterr().err
+    partial = [a.replace("type=loss,at=1", "type=loss,at=1,severity=0.2") for a in args]
+    run(tmp_path, "--vehicle", "x500", *partial, name="partial")  # under its 0.29 limit
+    assert "warning" not in capsys.readouterr().err

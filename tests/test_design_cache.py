@@ -54,7 +54,13 @@ def test_a_second_process_reads_the_tables_bit_for_bit_instead_of_designing(cach
 
 
 def test_the_cached_tables_are_the_designed_ones(cache, monkeypatch):
-    cached = S.pack_spin(V, CFG)
+    """What is read back from the disk, against a design made with the cache off."""
+    S.pack_spin(V, CFG)
+    S._packed.cache_clear()
+    real = S._design
+    monkeypatch.setattr(S, "_design", _no_design)
+    cached = S.pack_spin(V, CFG)  # from the file
+    monkeypatch.setattr(S, "_design", real)
     monkeypatch.setenv(_cache.ENV, "")  # off: designed here and now
     S._packed.cache_clear()
     assert S.pack_spin(V, CFG).tobytes() == cached.tobytes()

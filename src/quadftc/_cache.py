@@ -18,7 +18,6 @@ written costs only the time: the tables are designed and used, with one warning.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 import warnings
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._build import build_digest
+from ._build import build_digest, files_digest
 
 ENV = "QUADFTC_CACHE_DIR"
 _WARNED: set[str] = set()
@@ -48,12 +47,8 @@ def cache_dir() -> Path | None:
 
 
 def key(parts: tuple[str, ...]) -> str:
-    """SHA-256 (hex) of parts, each length-prefixed."""
-    h = hashlib.sha256()
-    for s in parts:
-        b = s.encode()
-        h.update(len(b).to_bytes(8, "little") + b)
-    return h.hexdigest()
+    """SHA-256 (hex) of parts, each length-prefixed (`files_digest` over no files)."""
+    return files_digest(Path(), (), parts)
 
 
 def path_of(kind: str, parts: tuple[str, ...]) -> Path | None:

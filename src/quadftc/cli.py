@@ -386,8 +386,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     out = _check_out(a.out)
     from .simulation import simulate
 
-    if scn.scheme == "spin":
-        _warn_beyond_limits(scn, sorted({f.motor for f in scn.faults}))
+    if scn.scheme == "spin":  # the faults that can reach the lost mode (not a partial loss)
+        _warn_beyond_limits(scn, sorted({f.motor for f in scn.faults
+                                         if f.severity >= scn.partial_limit}))
 
     res = simulate(scn)
 

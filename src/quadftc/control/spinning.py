@@ -1042,13 +1042,19 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
 L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
 
 
+def _key(v: Vehicle, cfg: SpinConfig) -> tuple[str, str]:
+    """What a design depends on besides the build, for the design cache: the vehicle and the
+    configuration, every field (frozen dataclasses; floats repr exactly)."""
+    return repr(v), repr(cfg)
+
+
 @lru_cache(maxsize=64)
 def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
     """Per lost motor (row k - 1): whether recovery_plan's steady spin meets cfg's limits (1
     or 0), its body rate over cfg.spin_limit and its fastest rotor's share of the top speed
     over HEADROOM (> 1: that limit missed; inf: no relaxed hover at all). Kept in the design
     cache beside the tables, so that a warning costs no design (read-only)."""
-    return cached_array("plan", (repr(v), repr(cfg)), (N_ROTORS, 3), lambda: _limits(v, cfg))
+    return cached_array("plan", _key(v, cfg), (N_ROTORS, 3), lambda: _limits(v, cfg))
 
 
 def _limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
@@ -1144,14 +1150,13 @@ N_SPIN = S_BLOCKS + 2 * N_RAISED
 def _packed(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     """The packed tables of (model, cfg): this process's copy, else the disk cache's
     (quadftc._cache: designed once per vehicle, configuration and build), else designed."""
-    return cached_array("spin", (repr(model), repr(cfg)), (N_SPIN,),
-                        lambda: _design(model, cfg))
+    return cached_array("spin", _key(model, cfg), (N_SPIN,), lambda: _design(model, cfg))
 
 
 def tables_kept(model: Vehicle, cfg: SpinConfig) -> bool:
     """Whether the disk cache holds the tables of (model, cfg) for this build, so that
     pack_spin reads them instead of designing them."""
-    path = path_of("spin", (repr(model), repr(cfg)))
+    path = path_of("spin", _key(model, cfg))
     return path is not None and path.is_file()
 
 
