@@ -205,6 +205,16 @@ def test_spin_controller_flies_the_reports_mssc(tmp_path):
         assert scn["mssc"][key] == getattr(ROBUST_MSSC, key)
 
 
+@pytest.mark.parametrize("controller", ["mssc", "aftc"])
+def test_physical_flies_its_healthy_path_with_the_default_settings(tmp_path, controller):
+    # Table 2's gains, once physical's default, flipped it at the corner (10.8 s).
+    m, scn, _ = run(tmp_path, "--vehicle", "physical", "--controller", controller,
+                    "--fault-motor", "none", "--duration", "15")
+    assert not m["crashed"] and m["flip_time_s"] is None and not m["false_alarm"]
+    assert m["max_tilt_deg"] < 30.0 and m["rmse_pre_fault_m"] < 0.05
+    assert scn["mssc"]["deriv_tau"] > 0.0
+
+
 def test_controller_flag_changes_the_outcome(tmp_path):
     args = ("--vehicle", "physical", "--observer", "luenberger", "--observer-limits", "none",
             "--persistence", "2", "--deriv-tau", "0.05", "--boundary", "0.05", "--duration", "30")

@@ -33,9 +33,11 @@ def test_mssc_rule_on_a_vehicle_from_its_motor_bandwidth():
 
 
 def test_paper_vehicles_keep_the_reports_settings_and_others_take_the_rules():
+    assert G.mssc_for(preset("paper"), robust=False) == MSSCConfig()
+    # Table 2's gains flip the healthy `physical` at the path's corner: never its default.
+    assert G.mssc_for(preset("physical"), robust=False) == G.physical_robust_mssc()
     for name in ("paper", "physical"):
         v = preset(name)
-        assert G.mssc_for(v, robust=False) == MSSCConfig()
         # The fault-tolerance study's nominal loop: the report's robust MSSC, incremental
         # at a fifth of the 50 ms motor time constant.
         assert G.mssc_for(v, robust=True) == dataclasses.replace(G.physical_robust_mssc(),

@@ -168,13 +168,16 @@ def incremental_tau(v: Vehicle) -> float:
 
 
 def mssc_for(v: Vehicle, robust: bool) -> MSSCConfig:
-    """The MSSC a run, a campaign or an environment flies on vehicle v: on the paper's two
-    vehicles the report's settings (Table 2's gains, or the robust MSSC of the fault-tolerance
-    study when robust); on any other vehicle the rule of mssc_gains (always robust: Table
-    2's gains were chosen for the paper's vehicle). robust (the fault-tolerance study's
-    nominal loop) adds the incremental form at incremental_tau (docs/gains.md)."""
-    if _is_paper_vehicle(v):
+    """The MSSC a run, a campaign or an environment flies on vehicle v: on `paper` Table 2's
+    gains, or the robust MSSC of the fault-tolerance study when robust; on `physical` that
+    robust MSSC always (Table 2's gains flip the healthy `physical` at the paper path's
+    corner, 10.8 s); on any other vehicle the rule of mssc_gains (always robust). robust
+    (the fault-tolerance study's nominal loop) adds the incremental form at incremental_tau
+    (docs/gains.md)."""
+    if v == preset("paper"):
         base = physical_robust_mssc() if robust else MSSCConfig()
+    elif _is_paper_vehicle(v):
+        base = physical_robust_mssc()
     else:
         base = mssc_gains(v)
     return replace(base, incremental_tau=incremental_tau(v)) if robust else base
