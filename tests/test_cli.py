@@ -206,13 +206,25 @@ def test_spin_controller_flies_the_reports_mssc(tmp_path):
 
 
 @pytest.mark.parametrize("controller", ["mssc", "aftc"])
-def test_physical_flies_its_healthy_path_with_the_default_settings(tmp_path, controller):
+def test_physical_flies_its_healthy_path_with_the_default_settings(tmp_path, controller,
+                                                                    capsys):
     # Table 2's gains, once physical's default, flipped it at the corner (10.8 s).
     m, scn, _ = run(tmp_path, "--vehicle", "physical", "--controller", controller,
                     "--fault-motor", "none", "--duration", "15")
     assert not m["crashed"] and m["flip_time_s"] is None and not m["false_alarm"]
     assert m["max_tilt_deg"] < 30.0 and m["rmse_pre_fault_m"] < 0.05
     assert scn["mssc"]["deriv_tau"] > 0.0
+    assert "hint" not in capsys.readouterr().out
+
+
+def test_a_paper_controller_lost_after_the_fault_points_to_the_spinning_one(tmp_path, capsys):
+    m, _, _ = run(tmp_path, "--vehicle", "physical", "--duration", "23")
+    assert m["crashed"] and m["crash_time_s"] > m["fault_time_s"] == 22.0
+    hint = [line for line in capsys.readouterr().out.splitlines() if "hint" in line]
+    assert len(hint) == 1 and "the paper's AFTC" in hint[0] and "--controller spin" in hint[0]
+    m, _, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--duration", "23",
+                  name="s")
+    assert not m["crashed"] and "hint" not in capsys.readouterr().out
 
 
 def test_controller_flag_changes_the_outcome(tmp_path):

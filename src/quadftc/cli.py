@@ -417,7 +417,17 @@ def _cmd_run(a: argparse.Namespace) -> int:
     det = (f"detected at {m['detection_time_s']:.3f} s, isolated motor {m['isolated_motor']}"
            if m["detected"] else "no detection")
     _say(f"quadftc run: {status}; {det}; wall {m['wall_time_s'] * 1e3:.1f} ms -> {out}")
+    lost_after_fault = (m["crashed"] and m["fault_time_s"] is not None
+                        and m["crash_time_s"] >= m["fault_time_s"])
+    if lost_after_fault and scn.scheme != "spin":
+        _say(f"quadftc run: hint: --controller {a.controller} is "
+             f"{_PAPER_CONTROLLERS[scn.scheme]}; --controller spin is quadftc's controller "
+             "for flying on after a rotor is lost (README, 'Beyond the paper')")
     return 0
+
+
+_PAPER_CONTROLLERS = {"aftc": "the paper's AFTC (Eq. 33-35)", "mssc": "the MSSC without switching",
+                      "pid": "the PID fail-safe of the paper's ref. [8]"}
 
 
 def _cmd_paper(a: argparse.Namespace) -> int:
