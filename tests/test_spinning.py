@@ -813,6 +813,38 @@ def test_the_relaxed_hovers_jacobian_is_scipys_forward_difference_and_the_deriva
     assert forward_jacobian(lambda x: x ** 2 / 2, big) == pytest.approx(np.diag(big), rel=1e-6)
 
 
+def test_recovery_lines_are_read_back_from_the_design_cache_as_planned(tmp_path,
+                                                                      monkeypatch):
+    """quadftc vehicle's recovery lines: the same text from the cached plan table as from the
+    plans themselves (a vehicle with three rotors left, one with two), with no plan made on
+    the second read; a motor with no relaxed hover still gets the plan's own reason."""
+    import quadftc.control.spinning as S
+
+    monkeypatch.setenv("QUADFTC_CACHE_DIR", str(tmp_path))
+    S._plan_table.cache_clear()
+    cfg = SpinConfig()
+    first = {n: S.recovery_lines(preset(n), cfg) for n in ("x450", "physical")}
+    assert "rotors 3, 4, 2 left" in first["x450"][0] and "rotors 2, 4 left" in first["physical"][0]
+    S._plan_table.cache_clear()
+
+    def no_plan(*_):
+        raise AssertionError("planned again")
+
+    monkeypatch.setattr(S, "recovery_plan", no_plan)
+    for n, lines in first.items():
+        assert S.recovery_lines(preset(n), cfg) == lines
+    S._plan_table.cache_clear()
+
+    def no_hover(v, lost, cfg):
+        raise ValueError(f"vehicle {v.name!r}: no relaxed hover after losing rotor {lost}")
+
+    monkeypatch.setattr(S, "recovery_plan", no_hover)
+    odd = preset("physical").with_(mass_kg=0.52)
+    assert S.recovery_lines(odd, cfg)[1] == ("motor 2 lost: vehicle 'physical': no relaxed "
+                                             "hover after losing rotor 2")
+    S._plan_table.cache_clear()
+
+
 def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path,
                                                                         monkeypatch):
     """recovery_limits: per lost motor the plan's feasibility and its two ratios to the limits
@@ -821,7 +853,7 @@ def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path
     import quadftc.control.spinning as S
 
     monkeypatch.setenv("QUADFTC_CACHE_DIR", str(tmp_path))
-    S.recovery_limits.cache_clear()
+    S._plan_table.cache_clear()
     cfg = SpinConfig()
     for name in ("crazyflie", "physical"):
         v = preset(name)
@@ -833,14 +865,14 @@ def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path
             assert (S.beyond_limits(v, cfg, k) is None) == plan.feasible
     assert S.beyond_limits(preset("crazyflie"), cfg, 1).startswith(
         "crazyflie: after losing motor 1 the steady spin is beyond the limits (body rate 47.3")
-    S.recovery_limits.cache_clear()
+    S._plan_table.cache_clear()
 
     def no_plan(*_):
         raise AssertionError("planned again")
 
     monkeypatch.setattr(S, "recovery_plan", no_plan)
     assert S.beyond_limits(preset("physical"), cfg, 3) is None
-    S.recovery_limits.cache_clear()
+    S._plan_table.cache_clear()
 
     def no_hover(v, lost, cfg):
         raise ValueError("no relaxed hover")
@@ -850,4 +882,4 @@ def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path
     assert S.recovery_limits(odd, cfg)[0].tolist() == [0.0, np.inf, np.inf]
     assert S.beyond_limits(odd, cfg, 2) == ("physical: after losing motor 2 there is no "
                                             "relaxed hover at all")
-    S.recovery_limits.cache_clear()
+    S._plan_table.cache_clear()

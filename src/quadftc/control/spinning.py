@@ -1040,6 +1040,10 @@ def hypotheses(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray,
 
 
 L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
+# and of the plan table behind it: the rotors left (1-based, the pair then the opposite; 0
+# none), the steady spin [rad/s], its body rate [rad/s] and the thrust margin.
+L_ROTORS, L_STEADY, L_BODY, L_MARGIN = 3, 6, 7, 8
+N_PLAN = 9
 
 
 def _key(v: Vehicle, cfg: SpinConfig) -> tuple[str, str]:
@@ -1049,24 +1053,34 @@ def _key(v: Vehicle, cfg: SpinConfig) -> tuple[str, str]:
 
 
 @lru_cache(maxsize=64)
-def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
-    """Per lost motor (row k - 1): whether recovery_plan's steady spin meets cfg's limits (1
-    or 0), its body rate over cfg.spin_limit and its fastest rotor's share of the top speed
-    over HEADROOM (> 1: that limit missed; inf: no relaxed hover at all). Kept in the design
-    cache beside the tables, so that a warning costs no design (read-only)."""
-    return cached_array("plan", _key(v, cfg), (N_ROTORS, 3), lambda: _limits(v, cfg))
+def _plan_table(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    """(N_ROTORS, N_PLAN): per lost motor (row k - 1) what recovery_plan gives, in the
+    columns above; a motor with no relaxed hover reads feasible 0, ratios inf, no rotors.
+    Kept in the design cache beside the tables (read-only)."""
+    return cached_array("plan", _key(v, cfg), (N_ROTORS, N_PLAN), lambda: _plans(v, cfg))
 
 
-def _limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
-    out = np.full((N_ROTORS, 3), np.inf)
-    out[:, L_FEASIBLE] = 0.0
+def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    out = np.zeros((N_ROTORS, N_PLAN))
+    out[:, L_SPIN:L_SPEED + 1] = np.inf
     for k in range(1, N_ROTORS + 1):
         try:
             plan = recovery_plan(v, k, cfg)
         except ValueError:
             continue
-        out[k - 1] = (float(plan.feasible), *_limit_ratios(plan.steady, cfg))
+        eq = plan.steady
+        out[k - 1, :L_ROTORS] = (float(plan.feasible), *_limit_ratios(eq, cfg))
+        out[k - 1, L_ROTORS:L_ROTORS + len(eq.rotors)] = eq.rotors
+        out[k - 1, L_STEADY:] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
     return out
+
+
+def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
+    """Per lost motor (row k - 1): whether recovery_plan's steady spin meets cfg's limits (1
+    or 0), its body rate over cfg.spin_limit and its fastest rotor's share of the top speed
+    over HEADROOM (> 1: that limit missed; inf: no relaxed hover at all), from the plan table
+    (_plan_table), so that a warning costs no design once it is cached."""
+    return _plan_table(v, cfg)[:, :L_ROTORS]
 
 
 def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
@@ -1090,25 +1104,28 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
     """One line per motor: the steady relaxed hover the spinning controller would fly after
     that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
     top speed), whether it is within cfg's limits, or why there is none; and how fast the
-    loss tips the vehicle before a switch (Vehicle.loss_tilt_acceleration)."""
+    loss tips the vehicle before a switch (Vehicle.loss_tilt_acceleration). Read from the
+    plan table (_plan_table): planned once per build."""
     cfg = cfg or SpinConfig()
+    table = _plan_table(v, cfg)
     out = []
     for k in range(1, N_ROTORS + 1):
-        try:
-            plan = recovery_plan(v, k, cfg)
-        except ValueError as e:
-            out.append(f"motor {k} lost: {e}")
-            continue
-        eq = plan.steady
-        rotors = ", ".join(str(r) for r in eq.rotors)
-        spin_ratio, speed_ratio = _limit_ratios(eq, cfg)
+        row = table[k - 1]
+        if not row[L_ROTORS]:
+            try:  # no relaxed hover: the plan says why
+                recovery_plan(v, k, cfg)
+            except ValueError as e:
+                out.append(f"motor {k} lost: {e}")
+                continue
+        feasible, spin_ratio, speed_ratio = row[:L_ROTORS]
+        rotors = ", ".join(str(int(r)) for r in row[L_ROTORS:L_STEADY] if r)
         missed = ([f"body rate above {cfg.spin_limit:.1f} rad/s"] if spin_ratio > 1.0 else []) + (
             [f"rotor above {100 * HEADROOM:.0f} % of top speed"] if speed_ratio > 1.0 else [])
-        verdict = "" if plan.feasible else f"; beyond the limits ({', '.join(missed)})"
+        verdict = "" if feasible else f"; beyond the limits ({', '.join(missed)})"
         acc, tilt, rate = v.loss_tip(k)
-        out.append(f"motor {k} lost: rotors {rotors} left, steady spin {abs(eq.spin):.1f} "
-                   f"rad/s (body rate {eq.body_rate:.1f}), fastest rotor at "
-                   f"{100 / eq.thrust_margin:.0f} % of its top speed{verdict}; tips at "
+        out.append(f"motor {k} lost: rotors {rotors} left, steady spin {row[L_STEADY]:.1f} "
+                   f"rad/s (body rate {row[L_BODY]:.1f}), fastest rotor at "
+                   f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
                    f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
     return out
