@@ -432,6 +432,10 @@ def test_vehicle_command_adds_what_the_vehicle_can_do_after_a_loss(capsys):
         derived = [ln for ln in out.splitlines() if ln.startswith("#   motor")]
         assert len(derived) == 4 and tw in out and plan in out
         assert all(("beyond the limits" in ln) == beyond for ln in derived)
+        # Only the x500's pair cannot carry the weight until its opposite rotor comes in.
+        falls = ("the pair left lifts at most 87 % of the weight until the opposite rotor can "
+                 "come in")
+        assert all((falls in ln) == (name == "x500") for ln in derived)
         # the tip before a switch (Vehicle.loss_tilt_acceleration), the same for every motor
         assert all(ln.endswith(f"tips at {tips[name]} after 100 ms)") for ln in derived)
 

@@ -883,3 +883,44 @@ def test_recovery_limits_are_the_plans_and_are_read_back_without_a_plan(tmp_path
     assert S.beyond_limits(odd, cfg, 2) == ("physical: after losing motor 2 there is no "
                                             "relaxed hover at all")
     S._plan_table.cache_clear()
+
+
+def test_pair_fall_is_a_lower_bound_on_the_fall_before_the_opposite_rotor_comes_in():
+    """x500: its pair lifts 87 % of the weight, so until the spin reaches the plan's r_on the
+    vehicle must fall. The closed form agrees with the 1-D fall integrated numerically, and a
+    flight from a 20 m hover falls at least that far. A two-rotor plan (physical) has no r_on;
+    a pair that carries the weight (x450) gives no fall."""
+    from scipy.integrate import solve_ivp
+
+    from quadftc.control.spinning import pair_fall
+    from quadftc.paths.specs import HoverPath
+    from quadftc.studies.envelope import envelope_setting
+
+    cfg = SpinConfig()
+    v = preset("x500")
+    plan = recovery_plan(v, 1, cfg)
+    lift, r_on, fall = pair_fall(v, 1, plan)
+    a, c = v.remaining_pair(1)
+    weight = v.mass_kg * v.gravity_m_s2
+    t_max = v.thrust_coefficients[[a - 1, c - 1]] * v.speed_max_rad_s**2
+    assert lift == pytest.approx(t_max.sum() / weight, rel=1e-12) and 0.85 < lift < 0.9
+    assert r_on == plan.r_on > 0.0 and plan.rho > 0.0
+    # The spin-up at the pair's top drag torque, less the rotors' reaction as they speed up.
+    izz = v.inertia_matrix[2, 2]
+    kappa = v.drag_coefficients / v.thrust_coefficients
+    accel = float(kappa[[a - 1, c - 1]] @ t_max) / izz
+    kick = v.rotor_inertia_kg_m2 * float(
+        np.sum(v.speed_max_rad_s - v.hover_speeds[[a - 1, c - 1]])) / izz
+    t_on = (r_on - kick) / accel
+    drag = max(v.translational_drag_n_s_m)
+    ode = solve_ivp(lambda t, y: [y[1], v.gravity_m_s2 * (1 - lift) - drag * y[1] / v.mass_kg],
+                    (0.0, t_on), [0.0, 0.0], rtol=1e-10, atol=1e-12)
+    assert fall == pytest.approx(ode.y[0, -1], rel=1e-6) and fall > 0.1
+    s = envelope_setting(v, HoverPath(height_m=20.0)).with_(faults=(Fault(1, 5.0),),
+                                                             duration=9.0)
+    assert simulate(s).metrics["altitude_loss_m"] >= fall
+    assert pair_fall(preset("physical"), 1, recovery_plan(preset("physical"), 1, cfg))[1:] == (
+        np.inf, 0.0)
+    x450 = preset("x450")
+    lift, r_on, fall = pair_fall(x450, 1, recovery_plan(x450, 1, cfg))
+    assert lift > 3 and np.isfinite(r_on) and fall == 0.0

@@ -1043,7 +1043,8 @@ L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
 # and of the plan table behind it: the rotors left (1-based, the pair then the opposite; 0
 # none), the steady spin [rad/s], its body rate [rad/s] and the thrust margin.
 L_ROTORS, L_STEADY, L_BODY, L_MARGIN = 3, 6, 7, 8
-N_PLAN = 9
+L_LIFT, L_R_ON, L_FALL = 9, 10, 11  # pair_fall's three figures
+N_PLAN = 12
 
 
 def _key(v: Vehicle, cfg: SpinConfig) -> tuple[str, str]:
@@ -1063,6 +1064,7 @@ def _plan_table(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
 def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros((N_ROTORS, N_PLAN))
     out[:, L_SPIN:L_SPEED + 1] = np.inf
+    out[:, L_LIFT:L_R_ON + 1] = np.inf
     for k in range(1, N_ROTORS + 1):
         try:
             plan = recovery_plan(v, k, cfg)
@@ -1071,8 +1073,51 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
         eq = plan.steady
         out[k - 1, :L_ROTORS] = (float(plan.feasible), *_limit_ratios(eq, cfg))
         out[k - 1, L_ROTORS:L_ROTORS + len(eq.rotors)] = eq.rotors
-        out[k - 1, L_STEADY:] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
+        out[k - 1, L_STEADY:L_LIFT] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
+        out[k - 1, L_LIFT:] = pair_fall(v, k, plan)
     return out
+
+
+def pair_fall(v: Vehicle, lost: int, plan: RecoveryPlan) -> tuple[float, float, float]:
+    """(lift, r_on, fall): the pair's top thrust over the weight; the spin [rad/s] from which
+    the plan's opposite rotor comes in (inf for a two-rotor plan); and a lower bound on how
+    far [m] the vehicle falls from a hover before that spin is reached, when the pair cannot
+    carry it (lift < 1; else 0). The bound can be 0 where the rotors' reaction alone could
+    give r_on; the pair still cannot carry the weight.
+
+    Until r_on only the pair lifts: at most lift m g, so the vehicle accelerates down by at
+    least a = g (1 - lift), less its drag (at most c v, c the largest of the three drag
+    coefficients: the body may be tilted). The spin grows at most as fast as
+    the pair's drag torque at top speed turns the body, plus the spin the rotors' reaction
+    gives as they speed up from the hover to the top: t_on >= (r_on - J_r sum dO / I_zz) /
+    (sum kappa_i T_max,i / I_zz), yaw drag left out. Over t_on, from rest:
+    fall >= a (tau t - tau^2 (1 - exp(-t / tau))), tau = m / c (a t^2 / 2 without drag).
+    """
+    a, c = v.remaining_pair(lost)
+    pair = [a - 1, c - 1]
+    t_max = v.thrust_coefficients[pair] * v.speed_max_rad_s**2
+    weight = v.mass_kg * v.gravity_m_s2
+    lift = float(t_max.sum() / weight)
+    if plan.rho == 0.0:
+        return lift, np.inf, 0.0
+    r_on = float(plan.r_on)
+    if lift >= 1.0:
+        return lift, r_on, 0.0
+    izz = v.inertia_matrix[2, 2]
+    accel = abs(float(v.torque_per_thrust()[pair, 2] @ t_max)) / izz
+    kick = 0.0
+    if v.rotor_reaction_torque:
+        kick = v.rotor_inertia_kg_m2 * float(
+            np.sum(v.speed_max_rad_s - v.hover_speeds[pair])) / izz
+    t_on = max(0.0, r_on - kick) / accel
+    down = v.gravity_m_s2 * (1.0 - lift)
+    c = max(v.translational_drag_n_s_m)
+    if c > 0.0:
+        tau = v.mass_kg / c
+        fall = down * (tau * t_on - tau * tau * -np.expm1(-t_on / tau))
+    else:
+        fall = 0.5 * down * t_on * t_on
+    return lift, r_on, float(fall)
 
 
 def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
@@ -1086,8 +1131,10 @@ def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
 def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     """Why the spinning controller is not expected to recover v after losing `motor`, or None
     when the steady spin it would fly meets cfg's limits (recovery_limits)."""
-    feasible, spin, speed = recovery_limits(v, cfg)[motor - 1]
-    if feasible:
+    row = _plan_table(v, cfg)[motor - 1]
+    feasible, spin, speed = row[:L_ROTORS]
+    falls = _falls(row)
+    if feasible and not falls:
         return None
     if not np.isfinite(spin):
         return f"{v.name}: after losing motor {motor} there is no relaxed hover at all"
@@ -1095,9 +1142,25 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
               if spin > 1.0 else []) + (
         [f"fastest rotor at {100 * speed * HEADROOM:.0f} % of its top speed, above "
          f"{100 * HEADROOM:.0f} %"] if speed > 1.0 else [])
-    return (f"{v.name}: after losing motor {motor} the steady spin is beyond the limits "
-            f"({'; '.join(missed)}): the spinning controller is not expected to keep it "
-            f"flying (quadftc vehicle {v.name}; docs/spinning-flight.md)")
+    why = [] if feasible else [f"the steady spin is beyond the limits ({'; '.join(missed)})"]
+    if falls:
+        why.append(_fall_text(row))
+    verdict = "may not keep it flying" if feasible else "is not expected to keep it flying"
+    return (f"{v.name}: after losing motor {motor} {' and '.join(why)}: the spinning "
+            f"controller {verdict} (quadftc vehicle {v.name}; docs/spinning-flight.md)")
+
+
+def _falls(row: np.ndarray) -> bool:
+    """A three-rotor plan whose pair cannot carry the weight until the opposite rotor is in."""
+    return bool(row[L_LIFT] < 1.0 and np.isfinite(row[L_R_ON]))
+
+
+def _fall_text(row: np.ndarray) -> str:
+    bound = (f" (from a hover at least {row[L_FALL]:.2f} m, a bound that leaves out the tilt)"
+             if row[L_FALL] >= 0.005 else "")
+    return (f"the pair left lifts at most {100 * row[L_LIFT]:.0f} % of the weight until the "
+            f"opposite rotor can come in at a spin of {row[L_R_ON]:.1f} rad/s, so it falls "
+            f"until then{bound}")
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -1122,6 +1185,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
         missed = ([f"body rate above {cfg.spin_limit:.1f} rad/s"] if spin_ratio > 1.0 else []) + (
             [f"rotor above {100 * HEADROOM:.0f} % of top speed"] if speed_ratio > 1.0 else [])
         verdict = "" if feasible else f"; beyond the limits ({', '.join(missed)})"
+        if _falls(row):
+            verdict += f"; {_fall_text(row)}"
         acc, tilt, rate = v.loss_tip(k)
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {row[L_STEADY]:.1f} "
                    f"rad/s (body rate {row[L_BODY]:.1f}), fastest rotor at "
