@@ -924,3 +924,25 @@ def test_pair_fall_is_a_lower_bound_on_the_fall_before_the_opposite_rotor_comes_
     x450 = preset("x450")
     lift, r_on, fall = pair_fall(x450, 1, recovery_plan(x450, 1, cfg))
     assert lift > 3 and np.isfinite(r_on) and fall == 0.0
+
+
+def test_a_plan_within_the_limits_whose_pair_cannot_carry_the_weight_is_warned_about():
+    """SHORT_PAIR's steady three-rotor spin meets the limits, but its pair lifts 90 % of the
+    weight until r_on: the warning says so, as "may not" (some such vehicles survive from
+    high enough), and quadftc vehicle's lines carry the same clause."""
+    from vehicles import SHORT_PAIR
+
+    from quadftc.control.spinning import beyond_limits, recovery_lines
+
+    cfg = SpinConfig()
+    assert all(recovery_plan(SHORT_PAIR, k, cfg).feasible for k in range(1, 5))
+    why = beyond_limits(SHORT_PAIR, cfg, 1)
+    assert why is not None and "beyond the limits" not in why
+    assert why.startswith("short_pair: after losing motor 1 the pair left lifts at most 90 % "
+                          "of the weight until the opposite rotor can come in at a spin of ")
+    assert "from a hover at least 0." in why and why.endswith(
+        "the spinning controller may not keep it flying (quadftc vehicle short_pair; "
+        "docs/spinning-flight.md)")
+    lines = recovery_lines(SHORT_PAIR, cfg)
+    assert all("the pair left lifts at most 90 % of the weight" in ln for ln in lines)
+    assert not any("beyond the limits" in ln for ln in lines)

@@ -42,3 +42,8 @@ PLUS = Vehicle(name="plus", mass_kg=1.84, inertia_kg_m2=(0.0389, 0.0456, 0.0723)
                        Rotor((-0.264, 0.0), "cw"), Rotor((0.0, -0.264), "ccw")),
                translational_drag_n_s_m=(0.184, 0.184, 0.277),
                rotational_drag_n_m_s=(1.84e-3, 1.84e-3, 1.84e-3), rotor_reaction_torque=True)
+# A 0.42 kg X frame with thrust-to-weight 1.8 (a random sweep's draw): its three-rotor plans
+# are within the limits, but the pair left lifts only 90 % of the weight until the opposite
+# rotor comes in.
+SHORT_PAIR = x_vehicle("short_pair", 0.421, (0.00239, 0.00238, 0.00470), 0.1142, 4.957e-7,
+                       4.31e-9, 3.39e-6, 0.049, 1938.6)
