@@ -225,6 +225,11 @@ def test_a_paper_controller_lost_after_the_fault_points_to_the_spinning_one(tmp_
     m, _, _ = run(tmp_path, "--vehicle", "physical", "--controller", "spin", "--duration", "23",
                   name="s")
     assert not m["crashed"] and "hint" not in capsys.readouterr().out
+    # The spinning controller lost after the fault (the x500, beyond its limits): no hint.
+    m, _, _ = run(tmp_path, "--vehicle", "x500", "--controller", "spin", "--path", "hover",
+                  "--fault", "motor=1,at=5", "--duration", "7", name="x")
+    assert m["crashed"] and m["crash_time_s"] > m["fault_time_s"]
+    assert "hint" not in capsys.readouterr().out
     # Lost before its fault (the literal MSSC in 1e-3 rad of noise): not the fault's doing.
     m, _, _ = run(tmp_path, "--noise", "0.001", "--duration", "23", name="n")
     assert m["crashed"] and m["crash_time_s"] < m["fault_time_s"]
