@@ -1111,9 +1111,9 @@ def pair_fall(v: Vehicle, lost: int, plan: RecoveryPlan) -> tuple[float, float, 
             np.sum(v.speed_max_rad_s - v.hover_speeds[pair])) / izz
     t_on = max(0.0, r_on - kick) / accel
     down = v.gravity_m_s2 * (1.0 - lift)
-    c = max(v.translational_drag_n_s_m)
-    if c > 0.0:
-        tau = v.mass_kg / c
+    drag = max(v.translational_drag_n_s_m)
+    if drag > 0.0:
+        tau = v.mass_kg / drag
         fall = down * (tau * t_on - tau * tau * -np.expm1(-t_on / tau))
     else:
         fall = 0.5 * down * t_on * t_on
