@@ -905,17 +905,27 @@ def test_pair_fall_is_a_lower_bound_on_the_fall_before_the_opposite_rotor_comes_
     t_max = v.thrust_coefficients[[a - 1, c - 1]] * v.speed_max_rad_s**2
     assert lift == pytest.approx(t_max.sum() / weight, rel=1e-12) and 0.85 < lift < 0.9
     assert r_on == plan.r_on > 0.0 and plan.rho > 0.0
-    # The spin-up at the pair's top drag torque, less the rotors' reaction as they speed up.
+    # The spin-up at the pair's top drag torque, less what the rotors' reaction can give.
     izz = v.inertia_matrix[2, 2]
     kappa = v.drag_coefficients / v.thrust_coefficients
     accel = float(kappa[[a - 1, c - 1]] @ t_max) / izz
-    kick = v.rotor_inertia_kg_m2 * float(
-        np.sum(v.speed_max_rad_s - v.hover_speeds[[a - 1, c - 1]])) / izz
+    hover = v.hover_speeds
+    o = v.opposite(1)
+    kick = v.rotor_inertia_kg_m2 * (np.sum(v.speed_max_rad_s - hover[[a - 1, c - 1]])
+                                    + hover[0] + hover[o - 1]) / izz
     t_on = (r_on - kick) / accel
-    drag = max(v.translational_drag_n_s_m)
-    ode = solve_ivp(lambda t, y: [y[1], v.gravity_m_s2 * (1 - lift) - drag * y[1] / v.mass_kg],
-                    (0.0, t_on), [0.0, 0.0], rtol=1e-10, atol=1e-12)
-    assert fall == pytest.approx(ode.y[0, -1], rel=1e-6) and fall > 0.1
+    # The 1-D fall integrated numerically: the pair at top thrust, the lost and the opposite
+    # rotors' thrust decaying from their hover share with the spin-down, the largest drag.
+    drag = max(v.translational_drag_n_s_m) / v.mass_kg
+    beta = (v.thrust_coefficients[0] * hover[0] ** 2
+            + v.thrust_coefficients[o - 1] * hover[o - 1] ** 2) / v.mass_kg
+    g = v.gravity_m_s2
+
+    def rhs(t, y):
+        return [y[1], g * (1 - lift) - beta * np.exp(-2 * v.km_down * t) - drag * y[1]]
+
+    ode = solve_ivp(rhs, (0.0, t_on), [0.0, 0.0], rtol=1e-10, atol=1e-12)
+    assert fall == pytest.approx(ode.y[0, -1], rel=1e-6) and fall > 0.05
     s = envelope_setting(v, HoverPath(height_m=20.0)).with_(faults=(Fault(1, 5.0),),
                                                              duration=9.0)
     assert simulate(s).metrics["altitude_loss_m"] >= fall

@@ -1081,20 +1081,26 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
 def pair_fall(v: Vehicle, lost: int, plan: RecoveryPlan) -> tuple[float, float, float]:
     """(lift, r_on, fall): the pair's top thrust over the weight; the spin [rad/s] from which
     the plan's opposite rotor comes in (inf for a two-rotor plan); and a lower bound on how
-    far [m] the vehicle falls from a hover before that spin is reached, when the pair cannot
-    carry it (lift < 1; else 0). The bound can be 0 where the rotors' reaction alone could
-    give r_on; the pair still cannot carry the weight.
+    far [m] the vehicle falls from a hover, switched at the loss, before that spin is
+    reached, when the pair cannot carry it (lift < 1; else 0). The bound can be 0 (the
+    rotors' reaction alone could give r_on, or the rotors spinning down hold it up long
+    enough); the pair still cannot carry the weight.
 
-    Until r_on only the pair lifts: at most lift m g, so the vehicle accelerates down by at
-    least a = g (1 - lift), less its drag (at most c v, c the largest of the three drag
-    coefficients: the body may be tilted). The spin grows at most as fast as
-    the pair's drag torque at top speed turns the body, plus the spin the rotors' reaction
-    gives as they speed up from the hover to the top: t_on >= (r_on - J_r sum dO / I_zz) /
-    (sum kappa_i T_max,i / I_zz), yaw drag left out. Over t_on, from rest:
-    fall >= a (tau t - tau^2 (1 - exp(-t / tau))), tau = m / c (a t^2 / 2 without drag).
+    Until r_on only the pair is driven: at most lift m g. The lost and the opposite rotors
+    spin down from their hover speeds with K_m of spin-down, so their thrust is at most
+    beta m e^(-lambda t), lambda = 2 K_m,down (T ~ O^2). Drag is at most c v, c the largest
+    of the three drag coefficients (the body may be tilted):
+        v' = a0 - beta e^(-lambda t) - k v,   a0 = g (1 - lift), k = c / m,   v(0) = 0,
+        z(t) = a0 / k (t - (1 - e^(-k t)) / k) + beta / (lambda - k) ((1 - e^(-lambda t)) / lambda
+               - (1 - e^(-k t)) / k)   (the limit k -> 0 without drag).
+    The spin grows at most as fast as the pair's drag torque at top speed turns the body,
+    plus the spin the rotors' reaction can give (the pair from hover to top speed, the other
+    two from hover to rest), yaw drag left out: t_on >= (r_on - J_r sum |dO| / I_zz) /
+    (sum kappa_i T_max,i / I_zz). fall = max(0, z(t_on)).
     """
     a, c = v.remaining_pair(lost)
     pair = [a - 1, c - 1]
+    others = [lost - 1, v.opposite(lost) - 1]
     t_max = v.thrust_coefficients[pair] * v.speed_max_rad_s**2
     weight = v.mass_kg * v.gravity_m_s2
     lift = float(t_max.sum() / weight)
@@ -1105,19 +1111,23 @@ def pair_fall(v: Vehicle, lost: int, plan: RecoveryPlan) -> tuple[float, float, 
         return lift, r_on, 0.0
     izz = v.inertia_matrix[2, 2]
     accel = abs(float(v.torque_per_thrust()[pair, 2] @ t_max)) / izz
+    hover = v.hover_speeds
     kick = 0.0
     if v.rotor_reaction_torque:
         kick = v.rotor_inertia_kg_m2 * float(
-            np.sum(v.speed_max_rad_s - v.hover_speeds[pair])) / izz
-    t_on = max(0.0, r_on - kick) / accel
-    down = v.gravity_m_s2 * (1.0 - lift)
-    drag = max(v.translational_drag_n_s_m)
-    if drag > 0.0:
-        tau = v.mass_kg / drag
-        fall = down * (tau * t_on - tau * tau * -np.expm1(-t_on / tau))
-    else:
-        fall = 0.5 * down * t_on * t_on
-    return lift, r_on, float(fall)
+            np.sum(v.speed_max_rad_s - hover[pair]) + np.sum(hover[others])) / izz
+    t = max(0.0, r_on - kick) / accel
+    a0 = v.gravity_m_s2 * (1.0 - lift)
+    beta = float(np.sum(v.thrust_coefficients[others] * hover[others] ** 2)) / v.mass_kg
+    lam = 2.0 * v.km_down
+    k = max(v.translational_drag_n_s_m) / v.mass_kg
+    if abs(lam - k) < 1e-9 * lam:
+        k *= 1.0 + 1e-6  # the formula's removable singularity
+    # (1 - e^(-k t)) / k, and its limit t at k = 0
+    decay_k = -np.expm1(-k * t) / k if k > 0.0 else t
+    drift = a0 / k * (t - decay_k) if k > 0.0 else 0.5 * a0 * t * t
+    held = beta / (lam - k) * (-np.expm1(-lam * t) / lam - decay_k)
+    return lift, r_on, float(max(0.0, drift + held))
 
 
 def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
