@@ -825,6 +825,12 @@ def test_recovery_lines_are_read_back_from_the_design_cache_as_planned(tmp_path,
     cfg = SpinConfig()
     first = {n: S.recovery_lines(preset(n), cfg) for n in ("x450", "physical")}
     assert "rotors 3, 4, 2 left" in first["x450"][0] and "rotors 2, 4 left" in first["physical"][0]
+    for n, lines in first.items():  # the table's figures are the plans' own
+        for k, line in enumerate(lines, start=1):
+            eq = recovery_plan(preset(n), k, cfg).steady
+            assert (f"rotors {', '.join(map(str, eq.rotors))} left, steady spin "
+                    f"{abs(eq.spin):.1f} rad/s (body rate {eq.body_rate:.1f}), fastest rotor "
+                    f"at {100 / eq.thrust_margin:.0f} % of its top speed") in line
     S._plan_table.cache_clear()
 
     def no_plan(*_):

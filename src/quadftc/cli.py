@@ -22,7 +22,10 @@ from ._schema import MAX_DURATION_S, MAX_SEED, InputError, PhysicsWarning
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
-CONTROLLERS = ("aftc", "mssc", "pid", "spin")
+CONTROLLERS = {"aftc": "the paper's AFTC (MSSC, FDI, then Eq. 33-35)",
+               "mssc": "the MSSC without switching",
+               "pid": "the PID fail-safe of the paper's ref. [8]",
+               "spin": "the MSSC, then the spinning two-rotor controller"}
 MAX_NAME = 255  # bytes of one path component on common file systems
 
 
@@ -89,9 +92,8 @@ def _parser() -> _Parser:
     r.add_argument("--vehicle", "--preset", dest="vehicle", default="paper", metavar="NAME|FILE",
                    help="preset (paper, physical, crazyflie, x450, x500) or a vehicle file "
                         "(.toml); default: paper. --preset is the old name of this option")
-    r.add_argument("--controller", choices=CONTROLLERS, default="aftc",
-                   help="aftc: MSSC + FDI + Eq. 33-35; mssc: never switches; pid: ref. [8]; "
-                        "spin: MSSC, then the spinning two-rotor controller")
+    r.add_argument("--controller", choices=list(CONTROLLERS), default="aftc",
+                   help="; ".join(f"{k}: {d}" for k, d in CONTROLLERS.items()))
     r.add_argument("--observer", choices=["theorem1", "luenberger"], default=None,
                    help="default: theorem1 (the paper); luenberger with --controller spin")
     r.add_argument("--observer-limits", choices=["table2", "none"], default=None,
@@ -420,14 +422,10 @@ def _cmd_run(a: argparse.Namespace) -> int:
     lost_after_fault = (m["crashed"] and m["fault_time_s"] is not None
                         and m["crash_time_s"] >= m["fault_time_s"])
     if lost_after_fault and scn.scheme != "spin":
-        _say(f"quadftc run: hint: --controller {a.controller} is "
-             f"{_PAPER_CONTROLLERS[scn.scheme]}; --controller spin is quadftc's controller "
-             "for flying on after a rotor is lost (README, 'Beyond the paper')")
+        _say(f"quadftc run: hint: --controller {scn.scheme} is {CONTROLLERS[scn.scheme]}; "
+             "--controller spin is quadftc's controller for flying on after a rotor is lost "
+             "(README, 'Beyond the paper')")
     return 0
-
-
-_PAPER_CONTROLLERS = {"aftc": "the paper's AFTC (Eq. 33-35)", "mssc": "the MSSC without switching",
-                      "pid": "the PID fail-safe of the paper's ref. [8]"}
 
 
 def _cmd_paper(a: argparse.Namespace) -> int:

@@ -176,7 +176,7 @@ def mssc_for(v: Vehicle, robust: bool) -> MSSCConfig:
     (docs/gains.md)."""
     if v == preset("paper"):
         base = physical_robust_mssc() if robust else MSSCConfig()
-    elif _is_paper_vehicle(v):
+    elif v == preset("physical"):
         base = physical_robust_mssc()
     else:
         base = mssc_gains(v)
