@@ -829,8 +829,11 @@ def test_recovery_lines_are_read_back_from_the_design_cache_as_planned(tmp_path,
         for k, line in enumerate(lines, start=1):
             eq = recovery_plan(preset(n), k, cfg).steady
             assert (f"rotors {', '.join(map(str, eq.rotors))} left, steady spin "
-                    f"{abs(eq.spin):.1f} rad/s (body rate {eq.body_rate:.1f}), fastest rotor "
-                    f"at {100 / eq.thrust_margin:.0f} % of its top speed") in line
+                    f"{abs(eq.spin):.1f} rad/s (body rate {eq.body_rate:.1f}") in line
+            assert f"), fastest rotor at {100 / eq.thrust_margin:.0f} % of its top speed" in line
+            flown = S.flown_spin(preset(n), k, cfg)
+            assert (f"settle at {flown[0]:.1f} rad/s, body rate {flown[1]:.1f})" in line) == (
+                abs(flown[0] - abs(eq.spin)) > S.FLOWN_APART * abs(eq.spin))
     S._plan_table.cache_clear()
 
     def no_plan(*_):
@@ -962,3 +965,30 @@ def test_a_plan_within_the_limits_whose_pair_cannot_carry_the_weight_is_warned_a
     lines = recovery_lines(SHORT_PAIR, cfg)
     assert all("the pair left lifts at most 90 % of the weight" in ln for ln in lines)
     assert not any("beyond the limits" in ln for ln in lines)
+
+
+@pytest.mark.parametrize(("name", "plan_off"), [("racer_xy", True), ("x450", False)])
+def test_flown_spin_is_where_the_spin_settles_in_flight(name, plan_off):
+    """flown_spin predicts the steady spin flown after a loss (hover, no noise, motor 1 lost
+    at 5 s, the last 5 of 25 s) within 4 % (measured 3.1 % on racer_xy, 1.2 % on the x450).
+    On racer_xy (I_x != I_y, three rotors) the plan's steady spin is more than 15 % off it
+    (28.6 planned against 33.8 rad/s flown); on the x450 it is not (30.97 against 31.25)."""
+    from vehicles import RACER_XY
+
+    from quadftc import Scenario
+    from quadftc.control.gains import mssc_for
+    from quadftc.control.spinning import flown_spin
+    from quadftc.paths.specs import HoverPath
+
+    v = RACER_XY if name == "racer_xy" else preset(name)
+    cfg = SpinConfig()
+    scn = Scenario(plant=v, path=HoverPath(), faults=(Fault(1, 5.0),), scheme="spin",
+                   mssc=mssc_for(v, True), duration=25.0, log_every=0)
+    m = simulate(scn).metrics
+    assert not m["crashed"]
+    measured = m["steady_spin_rate_rad_s"]
+    flown, body, axis = flown_spin(v, 1, cfg)
+    assert flown == pytest.approx(measured, rel=0.04)
+    assert body >= axis >= flown  # |(p, q, r)| >= max |component| >= |r|
+    plan = abs(recovery_plan(v, 1, cfg).steady.spin)
+    assert (abs(plan - measured) > 0.15 * measured) == plan_off

@@ -47,3 +47,13 @@ PLUS = Vehicle(name="plus", mass_kg=1.84, inertia_kg_m2=(0.0389, 0.0456, 0.0723)
 # rotor comes in.
 SHORT_PAIR = x_vehicle("short_pair", 0.421, (0.00239, 0.00238, 0.00470), 0.1142, 4.957e-7,
                        4.31e-9, 3.39e-6, 0.049, 1938.6)
+# A 0.65 kg 5-inch racer with unequal roll and pitch inertia (I_x 0.0011, I_y 0.0013) on a
+# rectangular frame (0.16 x 0.20 m between rotors): after a loss it needs three rotors, and
+# where its gain tables' spin settles is not the plan's steady spin (flown_spin).
+RACER_XY = Vehicle(name="racer_xy", mass_kg=0.65, inertia_kg_m2=(0.0011, 0.0013, 0.0021),
+                   thrust_coefficient=8.9e-7, drag_torque_coefficient=1.4e-8,
+                   rotor_inertia_kg_m2=6e-7, motor_time_constant_s=0.025, speed_max_rad_s=3000.0,
+                   rotors=(Rotor((0.08, -0.1), "ccw"), Rotor((-0.08, 0.1), "ccw"),
+                           Rotor((0.08, 0.1), "cw"), Rotor((-0.08, -0.1), "cw")),
+                   translational_drag_n_s_m=(0.1, 0.1, 0.2),
+                   rotational_drag_n_m_s=(3e-4, 3e-4, 3e-4), rotor_reaction_torque=True)

@@ -824,6 +824,36 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: Raise | None = None)
     return rs, points, K, lqr - K, own  # type: ignore[return-value]
 
 
+def flown_spin(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float, float]:
+    """Where the spin flown on the gain tables settles after losing rotor `lost`: (|r|, the
+    body rate |(p, q, r)| and the largest rate on one gyro axis, max |p|, |q|, |r|) [rad/s]
+    at the first spin, up from r = 0, past which the yaw acceleration of the tables'
+    quasi-equilibria (each grid spin's own `design_point`) brakes instead of speeding the
+    spin up; linear between grid spins; nan where that is not within the grid.
+
+    On two rotors and where I_x = I_y it is the plan's steady spin. Elsewhere it need not
+    be: the quasi-equilibrium at the plan's ratio and spin is the least (p, q) that balances
+    roll, pitch and the weight, the plan's the least that balances yaw too, and where
+    I_x != I_y the yaw term (I_x - I_y) p q differs between them (docs/spinning-flight.md,
+    section 5; a 0.65 kg racer: planned 28.6, this 34.9, flown 33.8-34.3 rad/s)."""
+    rs, _, _, _, own = _tables(v, lost, cfg)
+    sign = np.sign(recovery_plan(v, lost, cfg).steady.spin) or 1.0
+    vp = v.pack()
+    prev: tuple[np.ndarray, float] | None = None
+    for i in np.argsort(np.abs(rs)):
+        d = own[int(i)]
+        if d is None or sign * rs[i] <= 0.0:
+            continue
+        w = np.array(d.hover.rates)
+        acc = sign * float(_rates_dot(v, vp, w, np.array(d.hover.thrusts))[2])
+        if prev is not None and prev[1] > 0.0 >= acc:
+            x = prev[1] / (prev[1] - acc)
+            w = (1.0 - x) * prev[0] + x * w
+            return float(abs(w[2])), float(np.linalg.norm(w)), float(np.abs(w).max())
+        prev = (w, acc)
+    return np.nan, np.nan, np.nan
+
+
 def differential_authority(v: Vehicle, lost: int, d: DesignPoint) -> float:
     """The largest pair difference |du| [m g] (input 0) that keeps every working rotor of
     design d (rotor `lost` gone) inside [0, its top thrust] at the collective m g: how far
@@ -1044,7 +1074,9 @@ L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
 # none), the steady spin [rad/s], its body rate [rad/s] and the thrust margin.
 L_ROTORS, L_STEADY, L_BODY, L_MARGIN = 3, 6, 7, 8
 L_LIFT, L_R_ON, L_FALL = 9, 10, 11  # pair_fall's three figures
-N_PLAN = 12
+L_FLOWN = 12  # flown_spin's three figures: spin, body rate, largest rate on one gyro axis
+N_PLAN = 15
+FLOWN_APART = 0.01  # a flown spin this share off the planned one is reported beside it
 
 
 def _key(v: Vehicle, cfg: SpinConfig) -> tuple[str, str]:
@@ -1074,7 +1106,11 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
         out[k - 1, :L_ROTORS] = (float(plan.feasible), *_limit_ratios(eq, cfg))
         out[k - 1, L_ROTORS:L_ROTORS + len(eq.rotors)] = eq.rotors
         out[k - 1, L_STEADY:L_LIFT] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
-        out[k - 1, L_LIFT:] = pair_fall(v, k, plan)
+        out[k - 1, L_LIFT:L_FLOWN] = pair_fall(v, k, plan)
+        try:
+            out[k - 1, L_FLOWN:] = flown_spin(v, k, cfg)
+        except ValueError:  # no spin admits a gain: nothing is flown
+            out[k - 1, L_FLOWN:] = np.nan
     return out
 
 
@@ -1148,8 +1184,8 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
         return None
     if not np.isfinite(spin):
         return f"{v.name}: after losing motor {motor} there is no relaxed hover at all"
-    missed = ([f"body rate {spin * cfg.spin_limit:.1f} rad/s, above {cfg.spin_limit:.1f}"]
-              if spin > 1.0 else []) + (
+    missed = ([f"body rate {spin * cfg.spin_limit:.1f} rad/s{_flown_text(row, ' as planned')}"
+               f", above {cfg.spin_limit:.1f}"] if spin > 1.0 else []) + (
         [f"fastest rotor at {100 * speed * HEADROOM:.0f} % of its top speed, above "
          f"{100 * HEADROOM:.0f} %"] if speed > 1.0 else [])
     why = [] if feasible else [f"the steady spin is beyond the limits ({'; '.join(missed)})"]
@@ -1158,6 +1194,16 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     verdict = "may not keep it flying" if feasible else "is not expected to keep it flying"
     return (f"{v.name}: after losing motor {motor} {' and '.join(why)}: the spinning "
             f"controller {verdict} (quadftc vehicle {v.name}; docs/spinning-flight.md)")
+
+
+def _flown_text(row: np.ndarray, planned: str = "") -> str:
+    """Where the gain tables' spin settles (flown_spin), if more than FLOWN_APART off the
+    plan's steady spin."""
+    flown, body = row[L_FLOWN], row[L_FLOWN + 1]
+    if not np.isfinite(flown) or abs(flown - row[L_STEADY]) <= FLOWN_APART * row[L_STEADY]:
+        return ""
+    return (f"{planned}; the gain tables settle at {flown:.1f} rad/s, body rate "
+            f"{body:.1f}")
 
 
 def _falls(row: np.ndarray) -> bool:
@@ -1199,7 +1245,7 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
             verdict += f"; {_fall_text(row)}"
         acc, tilt, rate = v.loss_tip(k)
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {row[L_STEADY]:.1f} "
-                   f"rad/s (body rate {row[L_BODY]:.1f}), fastest rotor at "
+                   f"rad/s (body rate {row[L_BODY]:.1f}{_flown_text(row)}), fastest rotor at "
                    f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
                    f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
