@@ -992,3 +992,19 @@ def test_flown_spin_is_where_the_spin_settles_in_flight(name, plan_off):
     assert body >= axis >= flown  # |(p, q, r)| >= max |component| >= |r|
     plan = abs(recovery_plan(v, 1, cfg).steady.spin)
     assert (abs(plan - measured) > 0.15 * measured) == plan_off
+
+
+@pytest.mark.parametrize("name", ["physical", "paper"])
+def test_flown_spin_is_the_plan_where_the_tables_pass_through_it(name):
+    """Two rotors (`physical`) or I_x = I_y (`paper`, three rotors): the tables' quasi-
+    equilibrium at the plan's spin is the plan's hover, so the spin settles at the plan's
+    steady spin, with its body rate, on every motor."""
+    from quadftc.control.spinning import flown_spin
+
+    v, cfg = preset(name), SpinConfig()
+    for k in range(1, 5):
+        eq = recovery_plan(v, k, cfg).steady
+        flown, body, axis = flown_spin(v, k, cfg)
+        assert flown == pytest.approx(abs(eq.spin), rel=1e-4)
+        assert body == pytest.approx(eq.body_rate, rel=1e-4)
+        assert axis == pytest.approx(np.abs(eq.rates).max(), rel=1e-4)
