@@ -1008,3 +1008,18 @@ def test_flown_spin_is_the_plan_where_the_tables_pass_through_it(name):
         assert flown == pytest.approx(abs(eq.spin), rel=1e-4)
         assert body == pytest.approx(eq.body_rate, rel=1e-4)
         assert axis == pytest.approx(np.abs(eq.rates).max(), rel=1e-4)
+
+
+def test_the_warning_gives_the_spin_the_tables_settle_at_where_it_is_not_the_plans():
+    """RACER_XY's plan misses the body-rate limit (35.5 rad/s planned); the warning also says
+    where the tables' spin settles (34.9 rad/s, body rate 37.8), which is what is flown."""
+    from vehicles import RACER_XY
+
+    from quadftc.control.spinning import beyond_limits, flown_spin
+
+    cfg = SpinConfig()
+    flown, body, _ = flown_spin(RACER_XY, 1, cfg)
+    why = beyond_limits(RACER_XY, cfg, 1)
+    assert why is not None and "body rate 35.5 rad/s as planned" in why
+    assert f"the gain tables settle at {flown:.1f} rad/s, body rate {body:.1f}" in why
+    assert "is not expected to keep it flying" in why
