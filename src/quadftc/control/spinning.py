@@ -1074,8 +1074,8 @@ L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
 # none), the steady spin [rad/s], its body rate [rad/s] and the thrust margin.
 L_ROTORS, L_STEADY, L_BODY, L_MARGIN = 3, 6, 7, 8
 L_LIFT, L_R_ON, L_FALL = 9, 10, 11  # pair_fall's three figures
-L_FLOWN = 12  # flown_spin's three figures: spin, body rate, largest rate on one gyro axis
-N_PLAN = 15
+L_FLOWN = 12  # flown_spin's spin and body rate
+N_PLAN = 14
 FLOWN_APART = 0.01  # a flown spin this share off the planned one is reported beside it
 
 
@@ -1108,7 +1108,7 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
         out[k - 1, L_STEADY:L_LIFT] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
         out[k - 1, L_LIFT:L_FLOWN] = pair_fall(v, k, plan)
         try:
-            out[k - 1, L_FLOWN:] = flown_spin(v, k, cfg)
+            out[k - 1, L_FLOWN:] = flown_spin(v, k, cfg)[:2]
         except ValueError:  # no spin admits a gain: nothing is flown
             out[k - 1, L_FLOWN:] = np.nan
     return out
