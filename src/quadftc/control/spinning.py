@@ -835,7 +835,7 @@ def flown_spin(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float, fl
     be: the quasi-equilibrium at the plan's ratio and spin is the least (p, q) that balances
     roll, pitch and the weight, the plan's the least that balances yaw too, and where
     I_x != I_y the yaw term (I_x - I_y) p q differs between them (docs/spinning-flight.md,
-    section 5; a 0.65 kg racer: planned 28.6, this 34.9, flown 33.8-34.3 rad/s)."""
+    section 5; a 0.65 kg racer: planned 28.6, this 34.9, flown 33.8 rad/s in a hover)."""
     rs, _, _, _, own = _tables(v, lost, cfg)
     sign = np.sign(recovery_plan(v, lost, cfg).steady.spin) or 1.0
     vp = v.pack()
