@@ -23,13 +23,16 @@ from quadftc import (
 from quadftc._schema import replace
 from quadftc.control.gains import (
     ONSET_Z,
+    mssc_for,
     mssc_gains,
+    observer_for,
     observer_gains,
     onset_samples,
     partial_loss_limit,
     rate_detector,
 )
 from quadftc.fdi.detection import (
+    D_ONSET_EARLY,
     DS_DETECTED,
     DS_EST,
     DS_JERK,
@@ -48,8 +51,11 @@ from quadftc.fdi.detection import (
     estimate_loss,
     isolate,
     loss_estimate,
+    loss_evidence,
+    onset_early_factor,
     rate_detector_step,
     start_onset,
+    switch_estimate,
 )
 from quadftc.fdi.observer import N_OBS_STATE, OS_X, observer_init, observer_step
 from quadftc.plant.model import E_PHI, E_PSI, E_THETA, E_Z, N_ATT, euler_trig
@@ -206,6 +212,98 @@ def test_onset_mean_is_the_mean_since_isolation_and_its_step_counts_after_onset_
     assert loss_estimate(ds, k, off) == ds[DS_EST + k - 1]
 
 
+def test_onset_early_factor_is_the_bonferroni_quantile():
+    """c(n) ONSET_Z is the one-sided normal quantile of P(Z > ONSET_Z) / (n - 1), checked with
+    scipy's independent inverse: the n - 1 early looks together pass it no more often than
+    the one look at n samples passes ONSET_Z. 1 at n = 2 (one early look), growing with n, 0
+    (no early look) below 2; packed with the detector."""
+    from scipy.stats import norm
+    assert onset_early_factor(0) == onset_early_factor(1) == 0.0
+    assert onset_early_factor(2) == pytest.approx(1.0, rel=1e-9)
+    previous = 1.0
+    for n in (3, 8, 20, 1000, MAX_ONSET_SAMPLES):
+        c = onset_early_factor(n)
+        assert (n - 1) * norm.sf(c * ONSET_Z) == pytest.approx(norm.sf(ONSET_Z), rel=1e-6), n
+        assert c > previous, n
+        previous = c
+    assert onset_early_factor(8) == pytest.approx(1.183, abs=5e-4)
+    for n in (0, 3, 8):
+        assert DetectorConfig(onset_samples=n).pack()[D_ONSET_EARLY] == onset_early_factor(n)
+
+
+def test_loss_evidence_is_the_onset_means_lower_bound_while_it_builds():
+    """While the onset mean has n < N samples, the supervisor escalates on its lower bound
+    mean_n - c m N / n where that is above loss_estimate (c = onset_early_factor(N), m =
+    onset_margin); from N samples on, on loss_estimate (the step); for a rotor not isolated,
+    or with the onset mean off, on loss_estimate. switch_estimate keeps the onset mean while
+    it builds (where larger), else loss_estimate."""
+    v = preset("physical")
+    vp, w = v.pack(), v.hover_speeds
+    thrust = v.thrust_coefficients * w**2
+    tau = v.torque_per_thrust()
+    big_n, m = 5, 0.3
+    dc = DetectorConfig(est_tau=0.01, onset_samples=big_n, onset_margin=m).pack()
+    off = DetectorConfig(est_tau=0.01, onset_samples=0, onset_margin=m).pack()
+    c = onset_early_factor(big_n)
+    k = 3
+    fractions = (1.3, 1.2, 0.9, 1.1, 1.0, 1.05)
+    ds = np.zeros(N_DET_STATE)
+    evidence, kept, low = [], [], []
+    for i, s in enumerate(fractions):
+        innov = np.linalg.solve(v.inertia_matrix, -s * thrust[k - 1] * tau[k - 1])
+        estimate_loss(ds, innov, w, vp, dc, 1e-3)
+        if i == 0:
+            ds[DS_DETECTED], ds[DS_MOTOR] = 1.0, float(k)
+            start_onset(ds, k, dc)
+        evidence.append(loss_evidence(ds, k, dc))
+        kept.append(switch_estimate(ds, k, dc))
+        low.append(loss_estimate(ds, k, dc))
+        assert loss_evidence(ds, 1, dc) == loss_estimate(ds, 1, dc) == ds[DS_EST]
+        assert switch_estimate(ds, 1, dc) == ds[DS_EST]
+        assert loss_evidence(ds, k, off) == switch_estimate(ds, k, off) == ds[DS_EST + k - 1]
+    for n in range(1, big_n):  # while the mean builds
+        mean = np.mean(fractions[:n])
+        assert evidence[n - 1] == pytest.approx(max(low[n - 1], mean - c * m * big_n / n),
+                                                rel=1e-12), n
+        assert kept[n - 1] == pytest.approx(max(low[n - 1], mean), rel=1e-12), n
+    assert evidence[0] == low[0]  # one sample: the bound (1.3 - 1.7) is below the estimate
+    assert evidence[1] > low[1] + 0.1  # two: 1.25 - 0.85 = 0.40 against about 0.2
+    step = np.mean(fractions[:big_n])
+    for n in (big_n, big_n + 1):  # the step is known: loss_estimate alone
+        assert evidence[n - 1] == kept[n - 1] == low[n - 1] == pytest.approx(step, rel=1e-12)
+
+
+def test_a_complete_loss_is_escalated_before_the_onset_mean_is_complete():
+    """On the x450 (onset_samples 8 at 0.01 rad/s gyro noise and 1 kHz, partial limit 0.815) a
+    complete loss, every motor, three noise seeds, instant switch: the lost mode comes before
+    the 8th sample, which is 7 ticks after the isolation's (measured 1-5 ticks after it; 7
+    on every flight with the step alone), and the estimate kept reads
+    the loss within the noise of a single sample (measured 0.965-1.000). Partial losses of
+    0.8 times the limit on it stay partial (the early looks' lower bound stays below it)."""
+    v = preset("x450")
+    det = rate_detector(v, 0.01, 1e-3)
+    assert det.onset_samples == 8
+    limit = partial_loss_limit(v)
+    sigma_1 = det.onset_margin * det.onset_samples / ONSET_Z  # one sample's noise, at most
+    scn = PHYSICAL_STUDY.with_(plant=v, observer=observer_for(v, PHYSICAL_STUDY.observer),
+                               mssc=mssc_for(v, True), detector=det, duration=22.05,
+                               log_every=1, scheme="spin", switch_delay=0.0)
+    for k in range(1, 5):
+        for seed in range(3):
+            r = simulate(scn.with_(faults=Fault(k, 22.0, 1.0), seed=seed))
+            mode, t = r.series["mode"], r.series["t_s"]
+            first = int(np.argmax((mode >= 1) & (mode <= 4)))
+            assert mode[first] == k
+            ticks = round((t[first] - r.metrics["detection_time_s"]) / scn.dt)
+            assert 0 <= ticks < det.onset_samples - 1, (k, seed, ticks)  # 7: the step's
+            assert abs(r.metrics["estimated_loss"] - 1.0) <= ONSET_Z * sigma_1, (k, seed)
+    runs = simulate_batch([scn.with_(faults=Fault(k, 22.0, round(0.8 * limit, 2)), seed=s,
+                                     duration=22.5, log_every=0)
+                           for k in range(1, 5) for s in range(3)])
+    for r in runs:
+        assert "partly lost" in r.metrics["mode_after_switch"], r.metrics
+
+
 def test_onset_samples_follows_its_rule():
     """onset_samples: the fewest n with ONSET_Z sqrt(2) sigma / (n dt a_k) <= min(L, 1 - L) / 2,
     a_k the tilt acceleration of losing rotor k in the hover (Vehicle.loss_tilt_acceleration,
@@ -233,8 +331,10 @@ def test_onset_samples_follows_its_rule():
 
 
 def test_a_complete_loss_is_told_within_onset_samples_ticks():
-    """With the onset mean the lost mode comes onset_samples ticks after the isolation (3 ms on
-    `physical`, noise and gyro clipping on); with the low-pass estimate alone it waits for
+    """With the onset mean the lost mode comes within onset_samples ticks of the isolation (3 on
+    `physical`, noise and gyro clipping on; sooner where its lower bound passes the limit
+    first: test_a_complete_loss_is_escalated_before_the_onset_mean_is_complete); with the
+    low-pass estimate alone it waits for
     1 - exp(-t / est_tau) to reach the partial limit: about 11 ms (measured 11-12)."""
     v = preset("physical")
     det = rate_detector(v, 0.01, 1e-3)
@@ -480,8 +580,10 @@ def test_rate_threshold_adapts_to_the_model_acceleration_and_its_change(term):
 def test_estimated_loss_in_a_lost_mode_is_the_estimate_the_switch_was_made_on():
     """Once a rotor is commanded off its loss is unobservable: estimated_loss is the estimate
     the escalation to 'lost' was made on, the onset mean (quadftc.fdi.detection) after
-    onset_samples ticks: the loss itself within the mean's noise bound margin / ONSET_Z
-    (0.056 on `physical`; measured 0.991-1.000 for complete losses, 0.841-0.860 for 85 %).
+    onset_samples ticks, or so far if its lower bound escalated sooner (`switch_estimate`):
+    the loss itself within the step's noise bound margin / ONSET_Z (0.056 on `physical`;
+    measured 0.963-1.000 for complete losses, 0.841-0.860 for 85 %; 0.991-1.000 for complete
+    losses before the early escalation).
     Until 2026-12-15 it read the spin-down (0.0-0.39), then the low-pass estimate at the
     partial limit (0.665-0.691)."""
     v = preset("physical")

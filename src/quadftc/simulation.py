@@ -56,7 +56,9 @@ from .fdi.detection import (
     estimate_loss,
     filter_innovation,
     loss_estimate,
+    loss_evidence,
     onset_ready,
+    switch_estimate,
 )
 from .fdi.observer import (
     N_OBS_STATE,
@@ -604,7 +606,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         filter_innovation(ds, innov, model_acc, det, dt)
         detector_step(ds, r1, r2, rotor_est, t + dt, det, model)
         iso = int(ds[DS_MOTOR])
-        est = loss_estimate(ds, iso, det) if iso > 0 else 0.0
+        est = loss_evidence(ds, iso, det) if iso > 0 else 0.0
         new_mode = supervisor_step(ss, iso, ds[DS_SEVERITY], est, t + dt, sup)
         if new_mode > MODE_PARTIAL:
             # Partial loss: re-weight with the lost-thrust estimate, averaged over
@@ -619,7 +621,7 @@ def core_advance(plant, model, fault, sens, obs, det, mssc_c, pid_c, spin_c, win
         elif new_mode != mode and is_lost_mode(new_mode):
             # The rotor is commanded off from here: its loss is no longer observable, and the
             # estimator would read the spin-down. Keep the estimate the switch was made on.
-            loss_avg = loss_estimate(ds, new_mode, det)
+            loss_avg = switch_estimate(ds, new_mode, det)
         mode = new_mode
         if int(st[LS_N]) >= n_steps:
             st[LS_DONE] = 1.0

@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 
 from .._schema import replace
-from ..fdi.detection import MAX_ONSET_SAMPLES, DetectorConfig
+from ..fdi.detection import MAX_ONSET_SAMPLES, ONSET_Z, DetectorConfig
 from ..fdi.observer import ObserverConfig
 from ..plant.vehicle import N_ROTORS, Vehicle, preset
 from .mssc import MSSCConfig
@@ -50,7 +50,6 @@ HEADROOM = 0.9  # a re-weighted rotor may run up to this fraction of its maximum
 RATE_TAU_S = 0.003  # rate detector: low-pass time constant of the innovation [s]
 RATE_Z = 6.0  # threshold at this many noise standard deviations of the lost fraction
 LOSS_FLOOR = 0.1  # ... and never below this lost fraction (model mismatch, docs/detection.md)
-ONSET_Z = 3.0  # onset mean: standard deviations between it and the partial limit
 
 
 def rate_detector(v: Vehicle, gyro_noise_rad_s: float, dt: float,

@@ -34,7 +34,7 @@ from scipy.optimize import minimize
 from .._cache import cached_array, path_of
 from .._jit import jit_inline
 from .._schema import InputError, PhysicsWarning, bounds, frozen
-from ..paths.evaluate import REF_POS
+from ..paths.evaluate import REF_ACC, REF_POS, REF_VEL
 from ..plant.model import (
     E_P,
     E_Q,
@@ -62,7 +62,6 @@ INT_AUTHORITY = 2.5
 N_IN = 2  # inputs of the table: thrust differences (the second unused with two rotors)
 N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
-PATH_ACC_CLIP = 5.0  # [m/s^2] the paper path's corner is a velocity jump
 GAIN_CAP = 10.0  # gains above GAIN_CAP x their median (near r*) are replaced
 MIN_VERTICAL = 0.5  # thrust tilt compensation stops at 60 deg
 JACOBIAN_STEP = 1e-4  # central differences of the rate model (rad/s; normalised inputs)
@@ -1353,15 +1352,15 @@ def pack_spin(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
 
 
 # Controller state slots (its own array).
-SS_INIT, SS_PD, SS_INT, SS_PDD, SS_AGE = 0, 1, 4, 7, 10
-SS_LQR = 11  # 1: the switch left so little rate that the uncapped LQR flies (latched)
+SS_INIT, SS_INT, SS_AGE = 0, 1, 4
+SS_LQR = 5  # 1: the switch left so little rate that the uncapped LQR flies (latched)
 # The coupling estimate: low-passed u . w and a . (w - w_eq); sums of phi^2, phi rho, rho^2, n.
-SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 12, 13, 14, 15, 16, 17, 18
-SS_G, SS_G_SE = 19, 20  # the least-squares estimate of g and its standard error (diagnostic)
-SS_OF = 21  # low-passed net rotor speed deviation [rad/s]
-SS_TRAP = 22  # 1: the switch found the body rate past sc[S_TRAP]: the raised tables fly
-SS_CALM = 23  # [s] since the rate's deviation last exceeded sc[S_TRAP] (raised tables only)
-N_SPIN_STATE = 24
+SS_YF, SS_XF, SS_PP, SS_PR, SS_RR, SS_N, SS_TF = 6, 7, 8, 9, 10, 11, 12
+SS_G, SS_G_SE = 13, 14  # the least-squares estimate of g and its standard error (diagnostic)
+SS_OF = 15  # low-passed net rotor speed deviation [rad/s]
+SS_TRAP = 16  # 1: the switch found the body rate past sc[S_TRAP]: the raised tables fly
+SS_CALM = 17  # [s] since the rate's deviation last exceeded sc[S_TRAP] (raised tables only)
+N_SPIN_STATE = 18
 TRAP_CALM_S = 0.5  # the raised tables give way once the deviation has stayed below for this
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_S = 0.05  # [s] of data before the estimate is used
@@ -1459,16 +1458,8 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     vel = to_earth(R, y[E_U], y[E_V], y[E_W])
     fx, fy, fz = 0.0, 0.0, 0.0
     for i in range(3):
-        pd = ref[REF_POS + i]
-        if first:
-            st[SS_PD + i] = pd
-            st[SS_PDD + i] = 0.0
-        # Path velocity and acceleration by backward differences (the path is noise-free).
-        pd_dot = (pd - st[SS_PD + i]) / dt
-        pd_ddot = (pd_dot - st[SS_PDD + i]) / dt
-        pd_ddot = min(PATH_ACC_CLIP, max(-PATH_ACC_CLIP, pd_ddot))
-        st[SS_PD + i] = pd
-        st[SS_PDD + i] = pd_dot
+        # The path's own velocity and acceleration (quadftc.paths), as the MSSC takes them.
+        pd, pd_dot, pd_ddot = ref[REF_POS + i], ref[REF_VEL + i], ref[REF_ACC + i]
         e = pd - pos[i]
         # Conditional integration: not past the band (the transient), nor vertically while
         # the boost's climb (the controller's own doing) lasts.

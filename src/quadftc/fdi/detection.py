@@ -32,11 +32,14 @@ is a step, so this mean is its least-squares size, and its noise falls as 1/n (t
 differenced gyro noise telescopes: the mean of n samples is the rate change over n ticks).
 At onset_samples samples it is held as the step, which the supervisor acts on from then on
 unless the low-pass estimate exceeds it by onset_margin (loss_estimate): a complete loss is
-told from a partial one within a few ticks instead of est_tau's ~11 ms.
+told from a partial one within a few ticks instead of est_tau's ~11 ms. While the mean
+builds, its lower bound escalates sooner (loss_evidence): a sequential test of the same
+noise model, for a complete loss well past the limit.
 """
 
 from __future__ import annotations
 
+from statistics import NormalDist
 from typing import Annotated, Literal
 
 import numpy as np
@@ -46,8 +49,8 @@ from .._schema import bounds, frozen
 from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
 (D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
- D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM, D_ONSET, D_ONSET_MARGIN) = range(13)
-N_DETECTOR = 13
+ D_LOSS_THRESHOLD, D_MODEL_UNC, D_ARM, D_ONSET, D_ONSET_MARGIN, D_ONSET_EARLY) = range(14)
+N_DETECTOR = 14
 DETECTOR_KINDS = {"paper": 0, "rate": 1}
 KIND_RATE = DETECTOR_KINDS["rate"]
 # Detector state: consecutive count, detected (0/1), detection time, isolated motor
@@ -61,6 +64,7 @@ N_DET_STATE = 25
 NO_MOTOR = 0
 MIN_THRUST_N = 1e-9  # below this a rotor carries nothing to lose
 MAX_ONSET_SAMPLES = 10_000  # an onset mean longer than this is no faster than est_tau
+ONSET_Z = 3.0  # onset mean: standard deviations between it and the partial limit
 FIT_COS = 0.7  # rate kind: the filtered innovation must point along -g_k within ~45 deg
 
 
@@ -105,8 +109,20 @@ class DetectorConfig:
             [self.sigma_phi, self.sigma_theta, float(self.persistence), float(self.enabled),
              self.est_tau, self.confirm, DETECTOR_KINDS[self.kind], self.rate_tau,
              self.loss_threshold, self.model_uncertainty, self.arm_s,
-             float(self.onset_samples), self.onset_margin]
+             float(self.onset_samples), self.onset_margin,
+             onset_early_factor(self.onset_samples)]
         )
+
+
+def onset_early_factor(n: int) -> float:
+    """c of the onset mean's lower bound before its n-th sample (loss_evidence): the one-
+    sided normal quantile of P(Z > ONSET_Z) / (n - 1), over ONSET_Z (Bonferroni over the
+    n - 1 early looks, so that together they escalate a partial loss no more often than the
+    step at n samples does); 0 (no early look) for n < 2. 1.18 at n = 8."""
+    if n < 2:
+        return 0.0
+    z = NormalDist()
+    return -z.inv_cdf(z.cdf(-ONSET_Z) / (n - 1)) / ONSET_Z
 
 
 @jit_inline
@@ -216,6 +232,40 @@ def loss_estimate(ds, k, dc):
             and int(ds[DS_MOTOR]) == k and est < ds[DS_STEP] + dc[D_ONSET_MARGIN]):
         est = ds[DS_STEP]
     return est
+
+
+@jit_inline
+def onset_mean(ds, k, dc):
+    """The mean of rotor k's (1-4) per-tick lost fractions since its isolation while it
+    builds (fewer than onset_samples samples), else -1."""
+    n = ds[DS_ONSET_N]
+    if int(ds[DS_MOTOR]) != k or not 0.0 < n < dc[D_ONSET]:
+        return -1.0
+    return ds[DS_ONSET_SUM] / n
+
+
+@jit_inline
+def loss_evidence(ds, k, dc):
+    """The lost fraction of rotor k (1-4) the supervisor escalates on: loss_estimate, or
+    while the onset mean builds (n < N = onset_samples samples) its lower bound if larger,
+    mean_n - c m N / n. The mean's noise falls as 1 / n (the module docstring) and is at
+    most m / ONSET_Z at N samples (m = onset_margin, quadftc.control.gains.onset_samples),
+    so m N / n bounds ONSET_Z of its standard deviations at n; c = onset_early_factor(N)
+    widens it for the N - 1 looks. A complete loss, past the limit L by 1 - L >= 2 m, is
+    escalated at n >= c m N / (1 - L), about half of N, instead of at N."""
+    est = loss_estimate(ds, k, dc)
+    mean = onset_mean(ds, k, dc)
+    if dc[D_ONSET_EARLY] > 0.0 and mean >= 0.0:
+        n = ds[DS_ONSET_N]
+        est = max(est, mean - dc[D_ONSET_EARLY] * dc[D_ONSET_MARGIN] * dc[D_ONSET] / n)
+    return est
+
+
+@jit_inline
+def switch_estimate(ds, k, dc):
+    """The lost fraction of rotor k (1-4) kept when it is switched off: loss_estimate, or
+    the onset mean if the switch came while it builds (loss_evidence) and it is larger."""
+    return max(loss_estimate(ds, k, dc), onset_mean(ds, k, dc))
 
 
 @jit_inline
