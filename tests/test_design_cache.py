@@ -2,12 +2,15 @@
 build, read back bit for bit, never stale, never half-written, never in the way."""
 
 import os
+import re
 import stat
 
 import numpy as np
 import pytest
 
 from quadftc import _cache
+from quadftc._schema import InputError
+from quadftc.cli import main
 from quadftc.control import spinning as S
 from quadftc.plant.vehicle import preset
 
@@ -151,3 +154,92 @@ def test_the_key_separates_its_parts():
     assert _cache.key(("ab", "c")) != _cache.key(("a", "bc"))
     assert _cache.key(("a",)) == _cache.key(("a",))
     assert os.path.basename(str(_cache.path_of("spin", ("a",)))) == _cache.key(("a",)) + ".npy"
+
+
+BUILD = "0123456789abcdef"  # a build folder's name, as build_digest() gives (16 hex digits)
+
+
+def _file(folder, stem, value=0.0, size=10):
+    """An array file as the cache names it (64 hex digits), in folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    f = folder / f"{stem:064x}.npy"
+    np.save(f, np.full(size, value))
+    return f
+
+
+def _kept(kind, i, size=1000):
+    return _cache.cached_array(kind, (str(i),), (size,), lambda: np.full(size, float(i)))
+
+
+def test_a_write_keeps_the_kinds_last_used_builds_and_nothing_else_goes(cache):
+    """A write keeps KEEP_BUILDS build folders of its kind: its own and the two used last
+    (by their folders' times); other kinds' builds, and whatever under the root the cache did
+    not name, stay."""
+    assert _cache.KEEP_BUILDS == 3
+    old = []
+    for n, t in enumerate((100.0, 400.0, 200.0, 300.0)):
+        d = cache / "spin" / f"{n:016x}"
+        _file(d, n)
+        os.utime(d, (t, t))
+        old.append(d)
+    other_kind = cache / "plan" / f"{9:016x}"
+    _file(other_kind, 9)
+    os.utime(other_kind, (50.0, 50.0))
+    foreign = [cache / "spin" / "notes", cache / "spin" / "0123456789abcdeg"]
+    for d in foreign:
+        _file(d, 1)
+    S._packed.cache_clear()
+    _kept("spin", 1, size=10)
+    now = cache / "spin" / _cache.build_digest()
+    assert sorted(d.name for d in (cache / "spin").iterdir()) == sorted(
+        [now.name, old[1].name, old[3].name] + [d.name for d in foreign])
+    assert other_kind.exists() and all(d.exists() for d in foreign)
+
+
+def test_the_cache_is_trimmed_below_its_limit_least_recently_used_first(cache, monkeypatch):
+    """With room for 4.2 files of 8,128 bytes, a fifth write trims the cache to 0.9 of the
+    limit (3.78 files): the two least recently used go (a read marks its file used), the
+    file just written and the one just read stay, and what is left reads back without a
+    design. With room for less than one file, a write keeps just its own."""
+    size = 1000
+    one = 8 * size + 128  # .npy header
+    monkeypatch.setenv(_cache.MAX_MB_ENV, repr(4.2 * one / 2**20))
+    files = []
+    for i in range(4):
+        _kept("t", i, size)
+        files.append(_cache.path_of("t", (str(i),)))
+        os.utime(files[i], (1000.0 + i, 1000.0 + i))
+    assert sum(f.stat().st_size for f in files) == 4 * one
+    assert _cache.cached_array("t", ("0",), (size,), _no_design)[0] == 0.0  # read: now used
+    _kept("t", 4, size)
+    left = sorted(f.stem for f in (cache / "t").rglob("*.npy"))
+    assert left == sorted(_cache.path_of("t", (str(i),)).stem for i in (0, 3, 4))
+    for i in (0, 3, 4):
+        assert _cache.cached_array("t", (str(i),), (size,), _no_design)[0] == float(i)
+    monkeypatch.setenv(_cache.MAX_MB_ENV, repr(0.5 * one / 2**20))
+    _kept("t", 5, size)
+    assert [f.stem for f in (cache / "t").rglob("*.npy")] == [_cache.path_of("t", ("5",)).stem]
+
+
+@pytest.mark.parametrize("raw", ["abc", "", "0", "-5", "nan", "inf", "2e9"])
+def test_a_bad_size_limit_is_refused_naming_it_before_anything_is_designed(cache, monkeypatch,
+                                                                           raw):
+    monkeypatch.setenv(_cache.MAX_MB_ENV, raw)
+    with pytest.raises(InputError, match=re.escape(f"{_cache.MAX_MB_ENV}={raw!r}")):
+        _cache.cached_array("t", ("1",), (3,), _no_design)
+    assert not any(cache.iterdir())
+
+
+def test_a_bad_size_limit_is_a_one_line_error_and_exit_status_2(cache, monkeypatch, capsys,
+                                                               tmp_path):
+    monkeypatch.setenv(_cache.MAX_MB_ENV, "lots")
+    out = tmp_path / "run"
+    assert main(["run", "--controller", "spin", "--duration", "1", "--fault-time", "0.5",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "QUADFTC_CACHE_MAX_MB='lots'" in err and err.count("\n") == 1
+    assert not out.exists()
+    monkeypatch.setenv(_cache.MAX_MB_ENV, "0.5")
+    assert _cache.max_bytes() == 2**19
+    monkeypatch.delenv(_cache.MAX_MB_ENV)
+    assert _cache.max_bytes() == int(_cache.DEFAULT_MAX_MB * 2**20)
