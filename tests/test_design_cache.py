@@ -200,10 +200,15 @@ def test_the_cache_is_trimmed_below_its_limit_least_recently_used_first(cache, m
     """With room for 4.2 files of 8,128 bytes, a fifth write trims the cache to 0.9 of the
     limit (3.78 files): the two least recently used go (a read marks its file used), the
     file just written and the one just read stay, and what is left reads back without a
-    design. With room for less than one file, a write keeps just its own."""
+    design. With room for less than one file, a write keeps just its own. A .npy file the
+    cache did not name, the oldest of all, is neither counted nor removed."""
     size = 1000
     one = 8 * size + 128  # .npy header
     monkeypatch.setenv(_cache.MAX_MB_ENV, repr(4.2 * one / 2**20))
+    mine = cache / "t" / "notes" / "mine.npy"
+    mine.parent.mkdir(parents=True)
+    np.save(mine, np.zeros(size))
+    os.utime(mine, (1.0, 1.0))
     files = []
     for i in range(4):
         _kept("t", i, size)
@@ -212,13 +217,16 @@ def test_the_cache_is_trimmed_below_its_limit_least_recently_used_first(cache, m
     assert sum(f.stat().st_size for f in files) == 4 * one
     assert _cache.cached_array("t", ("0",), (size,), _no_design)[0] == 0.0  # read: now used
     _kept("t", 4, size)
-    left = sorted(f.stem for f in (cache / "t").rglob("*.npy"))
+    left = sorted(f.stem for f in (cache / "t").rglob("*.npy") if f != mine)
     assert left == sorted(_cache.path_of("t", (str(i),)).stem for i in (0, 3, 4))
+    assert mine.exists()
     for i in (0, 3, 4):
         assert _cache.cached_array("t", (str(i),), (size,), _no_design)[0] == float(i)
     monkeypatch.setenv(_cache.MAX_MB_ENV, repr(0.5 * one / 2**20))
     _kept("t", 5, size)
-    assert [f.stem for f in (cache / "t").rglob("*.npy")] == [_cache.path_of("t", ("5",)).stem]
+    assert [f.stem for f in (cache / "t").rglob("*.npy") if f != mine] == [
+        _cache.path_of("t", ("5",)).stem]
+    assert mine.exists()
 
 
 @pytest.mark.parametrize("raw", ["abc", "", "0", "-5", "nan", "inf", "2e9"])
