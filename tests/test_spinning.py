@@ -777,8 +777,9 @@ def test_the_x450_estimate_is_ready_before_it_reaches_the_band(g):
     net rotor speed (Eq. 9) it was 0.026 / 0.203 / 0.384 at 0.3 s. Before the early
     escalation (docs/detection.md), which switches 2-6 ticks sooner on the x450, it was
     -0.189 / -0.004 / 0.185 at 0.3 s, and was tested there to 0.05; now -0.108 / 0.072 /
-    0.257 (the cause not traced; flights with the plant's inertia off fly as well or better:
-    docs/spinning-flight.md, section 2)."""
+    0.257 (less excitation: its regressor's energy at 0.3 s is about 58 % of before, and a
+    bias from a term the regression lacks weighs more; flights with the plant's inertia off
+    fly as well or better: docs/spinning-flight.md, section 2)."""
     from quadftc.control.spinning import N_HYP
 
     spacing = 2.0 * SpinConfig().inertia_error / (N_HYP - 1)
