@@ -188,7 +188,6 @@ def test_a_write_keeps_the_kinds_last_used_builds_and_nothing_else_goes(cache):
     foreign = [cache / "spin" / "notes", cache / "spin" / "0123456789abcdeg"]
     for d in foreign:
         _file(d, 1)
-    S._packed.cache_clear()
     _kept("spin", 1, size=10)
     now = cache / "spin" / _cache.build_digest()
     assert sorted(d.name for d in (cache / "spin").iterdir()) == sorted(
