@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from vehicles import LOW_TW, PLUS, RACER, STRETCHED
+from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -1057,3 +1057,124 @@ def test_the_warning_gives_the_spin_the_tables_settle_at_where_it_is_not_the_pla
     assert why is not None and "body rate 35.5 rad/s as planned" in why
     assert f"the gain tables settle at {flown:.1f} rad/s, body rate {body:.1f}" in why
     assert "is not expected to keep it flying" in why
+
+
+def test_pair_only_gains_are_the_lqr_of_the_model_without_the_opposite_rotor():
+    """On the x450's three-rotor grid points the pair-only gains are the LQR (scipy, the
+    configuration's weights) of the design's model with the second input and its state
+    removed, and hold it stable; on its two-rotor points they are the table's own first row;
+    and they are what the packed tables carry."""
+    from scipy.linalg import solve_continuous_are
+
+    from quadftc.control.spinning import (
+        B_ROWS,
+        G_K1,
+        N_BLOCK,
+        N_HK,
+        N_ROW,
+        S_BLOCKS,
+        pack_spin,
+        pair_only_gains,
+    )
+
+    v, cfg = preset("x450"), SpinConfig()
+    rs, points, K = gain_table(v, 1, cfg)
+    packed = pack_spin(v, cfg)
+    three = [i for i, d in enumerate(points) if d.m == 2]
+    two = [i for i, d in enumerate(points) if d.m == 1]
+    assert len(three) >= 5 and len(two) >= 5
+    Q = np.diag([cfg.q_rate, cfg.q_rate, cfg.q_axis, cfg.q_axis, cfg.q_input])
+    for i in three:
+        d = points[i]
+        A, B = d.A[:5, :5], d.B[:5, :1]
+        P = solve_continuous_are(A, B, Q, np.array([[cfg.r_input]]))
+        k = (B.T @ P / cfg.r_input)[0]
+        got = pair_only_gains(d, cfg, K[i, 0, :N_HK])
+        np.testing.assert_allclose(got, k, rtol=1e-9)
+        assert np.linalg.eigvals(A - B @ got[None, :]).real.max() < 0.0
+        assert np.linalg.norm(got - K[i, 0, :N_HK]) > 0.01 * np.linalg.norm(got)
+    for i in two:
+        np.testing.assert_array_equal(pair_only_gains(points[i], cfg, K[i, 0, :N_HK]),
+                                      K[i, 0, :N_HK])
+    for i in three + two:
+        row = S_BLOCKS + B_ROWS + i * N_ROW
+        assert row + N_ROW <= S_BLOCKS + N_BLOCK
+        np.testing.assert_allclose(packed[row + G_K1:row + G_K1 + N_HK],
+                                   pair_only_gains(points[i], cfg, K[i, 0, :N_HK]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("lost", [1, 2, 3, 4])
+def test_an_opposite_rotor_that_cannot_follow_its_share_hands_over_to_the_pair(lost):
+    """FAST_MOTORS (r* 0.66 rad/s: the opposite rotor is scheduled in from 0.86 rad/s, its
+    share near 0), a hover 10 m up, noise, rate detector, instant switch, each motor lost at
+    22 s. The two-input law asked the opposite rotor for less than no thrust on most ticks
+    of the first second, and with that input cut at 0 the tilt grew to 48 degrees and the
+    RMSE after the loss was 0.47-0.52 m. With the pair-only design flying on those ticks:
+    20-22 degrees and 0.075-0.081 m (measured 2026-12-24)."""
+    from quadftc import HoverPath
+    from quadftc.studies.envelope import envelope_setting
+
+    scn = envelope_setting(FAST_MOTORS, HoverPath(height_m=10.0)).with_(
+        faults=(Fault(lost, 22.0),), duration=32.0)
+    m = simulate(scn).metrics
+    assert not m["crashed"]
+    assert m["max_tilt_deg"] < 30.0, m["max_tilt_deg"]
+    assert m["rmse_post_fault_m"] < 0.1, m["rmse_post_fault_m"]
+
+
+def test_the_pair_only_share_rises_from_r_on_to_past_the_hypotheses_r_star():
+    """pair_only_spin is BAND_WIDEN times the r* of the vehicle whose I_z - (I_x + I_y) / 2
+    is pair_only_error under the model's (the largest of the hypotheses), the model's own
+    with 0; the packed share is 0 on two-rotor rows and up to r_on, 1 from pair_only_spin,
+    linear between (x450: r_on 22.6, pair_only_spin 27.3 rad/s)."""
+    from quadftc.control.spinning import (
+        B_ROWS,
+        BAND_WIDEN,
+        G_K1_ON,
+        N_ROW,
+        S_BLOCKS,
+        hypothesis_vehicle,
+        pack_spin,
+        pair_only_spin,
+    )
+
+    v, cfg = preset("x450"), SpinConfig()
+    plan = recovery_plan(v, 1, cfg)
+    r_pair = pair_only_spin(v, 1, cfg)
+    assert r_pair == pytest.approx(
+        BAND_WIDEN * abs(uncontrollable_spin(hypothesis_vehicle(v, -0.3), 1)), rel=1e-12)
+    assert pair_only_spin(v, 1, SpinConfig(pair_only_error=0.0)) == pytest.approx(
+        BAND_WIDEN * abs(uncontrollable_spin(v, 1)), rel=1e-12)
+    assert plan.r_on < r_pair < abs(plan.steady.spin)
+    rs, points, _ = gain_table(v, 1, cfg)
+    packed = pack_spin(v, cfg)
+    shares = np.array([packed[S_BLOCKS + B_ROWS + i * N_ROW + G_K1_ON] for i in range(len(rs))])
+    r = np.abs(rs)
+    three = np.array([d.m == 2 for d in points])
+    assert three.any() and (~three).any()
+    np.testing.assert_array_equal(shares[~three], 0.0)
+    expect = np.clip((r - plan.r_on) / (r_pair - plan.r_on), 0.0, 1.0)
+    np.testing.assert_allclose(shares[three], expect[three], atol=1e-12)
+    assert (shares[three & (r >= r_pair)] == 1.0).all() and (shares[three] < 1.0).any()
+
+
+@pytest.mark.parametrize("flight", [118, 122])
+def test_an_x450_campaign_flight_near_r_star_keeps_the_opposite_rotor_in_part(flight):
+    """Flights 118 and 122 of examples/mixed_latency.toml's x450 on the paper's path (motor 4,
+    switch after 38 and 44 ms; in 118 the plant's I_z - (I_x + I_y) / 2 is 20.5 % under the
+    model's, so its r* is near 21.9 rad/s, just under r_on 22.6). With the pair-only design
+    in full from r_on (pair_only_error 0) both were lost 7-9 s after the loss, tilting past
+    115 degrees as the spin went through 22.7-27 rad/s; with its share rising to
+    pair_only_spin (27.4 rad/s) they survive (measured 2026-12-24)."""
+    from pathlib import Path
+
+    from quadftc._schema import replace
+    from quadftc.studies.campaign import flight as campaign_flight
+    from quadftc.studies.campaign import load_spec
+
+    spec = load_spec(Path(__file__).parents[1] / "examples" / "mixed_latency.toml")
+    group = next(g for g in spec.groups if g.vehicle == "x450" and g.path == "paper")
+    scn, _ = campaign_flight(spec, group, flight)
+    full = simulate(scn.with_(spin=replace(scn.spin, pair_only_error=0.0))).metrics
+    shared = simulate(scn).metrics
+    assert full["crashed"] and not shared["crashed"]

@@ -57,3 +57,8 @@ RACER_XY = Vehicle(name="racer_xy", mass_kg=0.65, inertia_kg_m2=(0.0011, 0.0013,
                            Rotor((0.08, 0.1), "cw"), Rotor((-0.08, -0.1), "cw")),
                    translational_drag_n_s_m=(0.1, 0.1, 0.2),
                    rotational_drag_n_m_s=(3e-4, 3e-4, 3e-4), rotor_reaction_torque=True)
+# A 0.41 kg X frame with 16 ms motors and little rotor inertia (J_r 1.2e-6, thrust-to-weight
+# 4.7; a random sweep's draw): its uncontrollable spin is 0.66 rad/s, so the opposite rotor
+# is scheduled in from 0.86 rad/s, where its share of the thrust is still near 0.
+FAST_MOTORS = x_vehicle("fast_motors", 0.4066, (0.003449, 0.004252, 0.007458), 0.1333,
+                        2.211e-6, 2.303e-8, 1.215e-6, 0.0157, 1457.7)
