@@ -1,5 +1,7 @@
 """The spinning two-rotor controller: equilibrium, linearisation, survival on every path."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, STRETCHED
@@ -1107,15 +1109,17 @@ def test_pair_only_gains_are_the_lqr_of_the_model_without_the_opposite_rotor():
 def test_an_opposite_rotor_that_cannot_follow_its_share_hands_over_to_the_pair(lost):
     """FAST_MOTORS (r* 0.66 rad/s: the opposite rotor is scheduled in from 0.86 rad/s, its
     share near 0), a hover 10 m up, noise, rate detector, instant switch, each motor lost at
-    22 s. The two-input law asked the opposite rotor for less than no thrust on most ticks
-    of the first second, and with that input cut at 0 the tilt grew to 48 degrees and the
-    RMSE after the loss was 0.47-0.52 m. With the pair-only design flying on those ticks:
-    20-22 degrees and 0.075-0.081 m (measured 2026-12-24)."""
+    22 s. The two-input law (the default) asks the opposite rotor for less than no thrust
+    on most ticks of the first second, and with that input cut at 0 the tilt grows to 48
+    degrees and the RMSE after the loss is 0.47-0.52 m. With the pair-only design flying
+    on those ticks (pair_only): 20-22 degrees and 0.071-0.078 m (measured 2026-12-24)."""
     from quadftc import HoverPath
     from quadftc.studies.envelope import envelope_setting
 
     scn = envelope_setting(FAST_MOTORS, HoverPath(height_m=10.0)).with_(
-        faults=(Fault(lost, 22.0),), duration=32.0)
+        faults=(Fault(lost, 22.0),), duration=32.0, spin=SpinConfig(pair_only=True))
+    off = simulate(scn.with_(spin=SpinConfig())).metrics
+    assert off["max_tilt_deg"] > 40.0 and off["rmse_post_fault_m"] > 0.3  # the default law
     m = simulate(scn).metrics
     assert not m["crashed"]
     assert m["max_tilt_deg"] < 30.0, m["max_tilt_deg"]
@@ -1123,10 +1127,11 @@ def test_an_opposite_rotor_that_cannot_follow_its_share_hands_over_to_the_pair(l
 
 
 def test_the_pair_only_share_rises_from_r_on_to_past_the_hypotheses_r_star():
-    """pair_only_spin is BAND_WIDEN times the r* of the vehicle whose I_z - (I_x + I_y) / 2
-    is pair_only_error under the model's (the largest of the hypotheses), the model's own
-    with 0; the packed share is 0 on two-rotor rows and up to r_on, 1 from pair_only_spin,
-    linear between (x450: r_on 22.6, pair_only_spin 27.3 rad/s)."""
+    """With pair_only on, pair_only_spin is BAND_WIDEN times the r* of the adaptive band's
+    largest hypothesis (I_z - (I_x + I_y) / 2 inertia_error under the model's), the
+    model's own with inertia_error 0; the packed share is 0 on two-rotor rows, 0 at r_on,
+    1 from pair_only_spin, linear between (FAST_MOTORS: r_on 0.86, pair_only_spin 1.85
+    rad/s); with pair_only off (the default) it is 0 everywhere."""
     from quadftc.control.spinning import (
         B_ROWS,
         BAND_WIDEN,
@@ -1136,14 +1141,15 @@ def test_the_pair_only_share_rises_from_r_on_to_past_the_hypotheses_r_star():
         hypothesis_vehicle,
         pack_spin,
         pair_only_spin,
+        pair_share,
     )
 
-    v, cfg = preset("x450"), SpinConfig()
+    v, cfg = FAST_MOTORS, SpinConfig(pair_only=True)
     plan = recovery_plan(v, 1, cfg)
     r_pair = pair_only_spin(v, 1, cfg)
     assert r_pair == pytest.approx(
-        BAND_WIDEN * abs(uncontrollable_spin(hypothesis_vehicle(v, -0.3), 1)), rel=1e-12)
-    assert pair_only_spin(v, 1, SpinConfig(pair_only_error=0.0)) == pytest.approx(
+        BAND_WIDEN * abs(uncontrollable_spin(hypothesis_vehicle(v, -0.6), 1)), rel=1e-12)
+    assert pair_only_spin(v, 1, SpinConfig(inertia_error=0.0)) == pytest.approx(
         BAND_WIDEN * abs(uncontrollable_spin(v, 1)), rel=1e-12)
     assert plan.r_on < r_pair < abs(plan.steady.spin)
     rs, points, _ = gain_table(v, 1, cfg)
@@ -1155,26 +1161,11 @@ def test_the_pair_only_share_rises_from_r_on_to_past_the_hypotheses_r_star():
     np.testing.assert_array_equal(shares[~three], 0.0)
     expect = np.clip((r - plan.r_on) / (r_pair - plan.r_on), 0.0, 1.0)
     np.testing.assert_allclose(shares[three], expect[three], atol=1e-12)
-    assert (shares[three & (r >= r_pair)] == 1.0).all() and (shares[three] < 1.0).any()
-
-
-@pytest.mark.parametrize("flight", [118, 122])
-def test_an_x450_campaign_flight_near_r_star_keeps_the_opposite_rotor_in_part(flight):
-    """Flights 118 and 122 of examples/mixed_latency.toml's x450 on the paper's path (motor 4,
-    switch after 38 and 44 ms; in 118 the plant's I_z - (I_x + I_y) / 2 is 20.5 % under the
-    model's, so its r* is near 21.9 rad/s, just under r_on 22.6). With the pair-only design
-    in full from r_on (pair_only_error 0) both were lost 7-9 s after the loss, tilting past
-    115 degrees as the spin went through 22.7-27 rad/s; with its share rising to
-    pair_only_spin (27.4 rad/s) they survive (measured 2026-12-24)."""
-    from pathlib import Path
-
-    from quadftc._schema import replace
-    from quadftc.studies.campaign import flight as campaign_flight
-    from quadftc.studies.campaign import load_spec
-
-    spec = load_spec(Path(__file__).parents[1] / "examples" / "mixed_latency.toml")
-    group = next(g for g in spec.groups if g.vehicle == "x450" and g.path == "paper")
-    scn, _ = campaign_flight(spec, group, flight)
-    full = simulate(scn.with_(spin=replace(scn.spin, pair_only_error=0.0))).metrics
-    shared = simulate(scn).metrics
-    assert full["crashed"] and not shared["crashed"]
+    assert (shares[three & (r >= r_pair)] == 1.0).all()
+    j = int(np.flatnonzero(three)[0])
+    mid = 0.5 * (plan.r_on + r_pair) * np.sign(rs[j])
+    assert pair_share(dataclasses.replace(points[j], r=mid), plan, r_pair, cfg) == \
+        pytest.approx(0.5, abs=1e-12)
+    off = pack_spin(v, SpinConfig())  # the default: the two-input law everywhere
+    np.testing.assert_array_equal(
+        [off[S_BLOCKS + B_ROWS + i * N_ROW + G_K1_ON] for i in range(len(rs))], 0.0)

@@ -499,10 +499,10 @@ class SpinConfig:
     to 10 % per moment, 4.4 sigma for 5 %; docs/spinning-flight.md, section 2).
     asymmetry_error: each principal moment may be off by this fraction (independently) when
     the weight on the rates is raised against the asymmetric window (`rate_weight`; 0:
-    q_rate as given). pair_only_error: where the two-input law would ask the opposite rotor
-    for less than no thrust, the pair's own one-input design takes over, in full only past
-    the uncontrollable spin of a vehicle whose I_z - (I_x + I_y) / 2 is off the model's by
-    this fraction (`pair_only_spin`; 0: from r_on; docs/spinning-flight.md, section 3).
+    q_rate as given). pair_only (off by default): where the two-input law would ask the
+    opposite rotor for less than no thrust, the pair's own one-input design takes over, in
+    full only past the adaptive band's largest r* (inertia_error; `pair_only_spin`). It
+    tracks better on most vehicles and loses a few more (docs/spinning-flight.md, 3).
     """
 
     q_rate: Weight = 1.1
@@ -521,7 +521,7 @@ class SpinConfig:
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.6
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
-    pair_only_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
+    pair_only: bool = False
 
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
@@ -1353,25 +1353,28 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
         out[row + G_HK:row + G_K1] = hy.K[i].ravel()
         out[row + G_K1:row + G_K1_ON] = pair_only_gains(d, cfg, K[i, 0, :N_HK],
                                                         _at(raised, float(rs[i])))
-        out[row + G_K1_ON] = pair_share(dataclasses.replace(d, r=float(rs[i])), plan, r_pair)
+        out[row + G_K1_ON] = pair_share(dataclasses.replace(d, r=float(rs[i])), plan, r_pair,
+                                       cfg)
 
 
 def pair_only_spin(v: Vehicle, lost: int, cfg: SpinConfig) -> float:
     """|r| [rad/s] from which the pair-only design flies in full when the opposite rotor
     cannot follow its share: BAND_WIDEN times the largest uncontrollable spin of the
-    inertia hypotheses (`hypothesis_vehicle`) at +-cfg.pair_only_error (the model's own if
-    0). Nearer r* the pair's coupling may be near zero on the true vehicle; from r_on up to
-    here the pair-only design's share of the command rises linearly from 0 (`pair_share`)."""
-    G = cfg.pair_only_error
+    adaptive band's inertia hypotheses (`hypothesis_vehicle`) at +-cfg.inertia_error (the
+    model's own if 0). Nearer r* the pair's coupling may be near zero on the true vehicle;
+    from r_on up to here the pair-only design's share of the command rises linearly from 0
+    (`pair_share`)."""
+    G = cfg.inertia_error
     return BAND_WIDEN * max(abs(uncontrollable_spin(hypothesis_vehicle(v, g), lost))
                             for g in (-G, 0.0, G))
 
 
-def pair_share(d: DesignPoint, plan: RecoveryPlan, r_pair: float) -> float:
+def pair_share(d: DesignPoint, plan: RecoveryPlan, r_pair: float,
+               cfg: SpinConfig) -> float:
     """The pair-only design's share beta [0, 1] of the command at design d when the
-    opposite rotor cannot follow its share: 0 on two rotors, (|r| - r_on) / (r_pair -
-    r_on) clipped to [0, 1] on three (r_pair: `pair_only_spin`)."""
-    if d.m == 1:
+    opposite rotor cannot follow its share: 0 on two rotors or with cfg.pair_only off,
+    (|r| - r_on) / (r_pair - r_on) clipped to [0, 1] on three (r_pair: `pair_only_spin`)."""
+    if d.m == 1 or not cfg.pair_only:
         return 0.0
     return float(np.clip((abs(d.r) - plan.r_on) / max(r_pair - plan.r_on, 1e-9), 0.0, 1.0))
 
@@ -1379,8 +1382,9 @@ def pair_share(d: DesignPoint, plan: RecoveryPlan, r_pair: float) -> float:
 def pair_only_gains(d: DesignPoint, cfg: SpinConfig, k_table: np.ndarray,
                     q_rate: float | None = None) -> np.ndarray:
     """The gains on (dp, dq, e1, e2, du1) of the pair's one input when the opposite rotor
-    cannot follow its share: the LQR of d's model without the second input (its thrust
-    held at the design's share) on three-rotor points; k_table (the table's first-input
+    cannot follow its share: the LQR of d's model without the second input (in flight the
+    opposite rotor is then commanded to zero thrust, its share moved to the pair) on
+    three-rotor points; k_table (the table's first-input
     row, the gains flown) on two-rotor points, and where the one-input LQR has no solution
     or a gain norm above GAIN_CAP times k_table's (near r*)."""
     if d.m == 1:
@@ -1621,10 +1625,10 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         dom = net_rotor_speed(vp, rotor[0], rotor[1], rotor[2], rotor[3]) - _interp(
             sc, row0, row1, wgt, G_OM0)
         g_hat = _estimate_g(y, sc, st, row0, row1, wgt, z0, z1, dT, dom, first, dt)
-    # One-sided opposite rotor: its share starts from 0 at r_on, so the two-input law may
-    # ask it for less than no thrust. Then the pair's own one-input design flies instead
-    # (its thrust stays at the design's share), not the two-input law with half of it cut;
-    # near r* only in part (beta, `pair_share`), since there the pair alone may not steer.
+    # One-sided opposite rotor (SpinConfig.pair_only): its share starts from 0 at r_on, so
+    # the two-input law may ask it for less than no thrust. Then the pair's own one-input
+    # design flies instead, not the two-input law with half of it cut; near r* only in part
+    # (beta, `pair_share`), since there the pair alone may not steer.
     for i in range(N_ROTORS):
         beta = _interp(sc, row0, row1, wgt, G_K1_ON)
         if dist[i] > 1e-9 and not _in_pair(sc, base, i) and beta > 0.0:
@@ -1635,8 +1639,11 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                     zk = z0 if k == 0 else z1 if k == 1 else e1 if k == 2 else e2 if k == 3 \
                         else du1
                     cp -= _interp(sc, row0, row1, wgt, G_K1 + k) * zk
+                # the opposite rotor at zero thrust, as the cut law left it, its share moved
+                # to the pair (the collective kept)
+                c0 = -dist[i] * thrust / (mg * sc[base + B_BASIS + N_IN * i + 1])
                 c1 = (1.0 - beta) * c1 + beta * cp
-                c2 = (1.0 - beta) * c2
+                c2 = (1.0 - beta) * c2 + beta * c0
     if g_hat > -1e9 and sc[row0 + G_BAND] > 0.5 and sc[row1 + G_BAND] > 0.5:
         # In the band the design of the estimated hypothesis flies (`hypotheses`).
         G = sc[S_INERTIA_ERR]
