@@ -1169,3 +1169,24 @@ def test_the_pair_only_share_rises_from_r_on_to_past_the_hypotheses_r_star():
     off = pack_spin(v, SpinConfig())  # the default: the two-input law everywhere
     np.testing.assert_array_equal(
         [off[S_BLOCKS + B_ROWS + i * N_ROW + G_K1_ON] for i in range(len(rs))], 0.0)
+
+
+def test_the_pair_only_design_sets_the_opposite_rotor_to_zero_not_to_its_share():
+    """Flight 118 of examples/mixed_latency.toml's x450 on the paper's path (motor 4, switch
+    after 38 ms; its plant's I_z - (I_x + I_y) / 2 is 20.5 % under the model's), flown with
+    pair_only and inertia_error 0, so that the pair-only design takes the whole command from
+    r_on on (22.6 rad/s, near the plant's own r*). With the opposite rotor commanded to zero
+    and its share moved to the pair it survives (RMSE after 0.083 m), as the default law does;
+    with the opposite rotor held at its share it reached the ground (measured 2026-12-24)."""
+    from pathlib import Path
+
+    from quadftc._schema import replace
+    from quadftc.studies.campaign import flight as campaign_flight
+    from quadftc.studies.campaign import load_spec
+
+    spec = load_spec(Path(__file__).parents[1] / "examples" / "mixed_latency.toml")
+    group = next(g for g in spec.groups if g.vehicle == "x450" and g.path == "paper")
+    scn, _ = campaign_flight(spec, group, 118)
+    m = simulate(scn.with_(spin=replace(scn.spin, pair_only=True, inertia_error=0.0))).metrics
+    assert not m["crashed"]
+    assert m["rmse_post_fault_m"] < 0.1, m["rmse_post_fault_m"]
