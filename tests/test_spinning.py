@@ -1079,7 +1079,7 @@ def test_pair_only_gains_are_the_lqr_of_the_model_without_the_opposite_rotor():
         pair_only_gains,
     )
 
-    v, cfg = preset("x450"), SpinConfig()
+    v, cfg = preset("x450"), SpinConfig(pair_only=True)
     rs, points, K = gain_table(v, 1, cfg)
     packed = pack_spin(v, cfg)
     three = [i for i, d in enumerate(points) if d.m == 2]

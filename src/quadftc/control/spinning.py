@@ -1333,7 +1333,8 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
     out[base + B_STEP] = rs[1] - rs[0]
     out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
     out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
-    r_pair = pair_only_spin(model, lost, cfg)
+    # pair_only's gains and share: designed only when it flies (both read only if beta > 0)
+    r_pair = pair_only_spin(model, lost, cfg) if cfg.pair_only else 0.0
     plan = recovery_plan(model, lost, cfg)
     for i, d in enumerate(points):
         row = base + B_ROWS + i * N_ROW
@@ -1351,8 +1352,9 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
         out[row + G_CUU], out[row + G_DCT], out[row + G_OM0] = hy.cuu[i], hy.dct[i], hy.om0[i]
         out[row + G_BAND] = float(hy.band[i])
         out[row + G_HK:row + G_K1] = hy.K[i].ravel()
-        out[row + G_K1:row + G_K1_ON] = pair_only_gains(d, cfg, K[i, 0, :N_HK],
-                                                        _at(raised, float(rs[i])))
+        if cfg.pair_only:
+            out[row + G_K1:row + G_K1_ON] = pair_only_gains(d, cfg, K[i, 0, :N_HK],
+                                                            _at(raised, float(rs[i])))
         out[row + G_K1_ON] = pair_share(dataclasses.replace(d, r=float(rs[i])), plan, r_pair,
                                        cfg)
 
@@ -1384,9 +1386,9 @@ def pair_only_gains(d: DesignPoint, cfg: SpinConfig, k_table: np.ndarray,
     """The gains on (dp, dq, e1, e2, du1) of the pair's one input when the opposite rotor
     cannot follow its share: the LQR of d's model without the second input (in flight the
     opposite rotor is then commanded to zero thrust, its share moved to the pair) on
-    three-rotor points; k_table (the table's first-input
-    row, the gains flown) on two-rotor points, and where the one-input LQR has no solution
-    or a gain norm above GAIN_CAP times k_table's (near r*)."""
+    three-rotor points; k_table (the table's first-input row, the gains flown) on two-rotor
+    points, and where the one-input LQR has no solution or a gain norm above GAIN_CAP times
+    k_table's (near r*)."""
     if d.m == 1:
         return np.asarray(k_table, dtype=float)
     one = dataclasses.replace(d, A=d.A[:N_HK, :N_HK], B=d.B[:N_HK, :1], m=1)
@@ -1629,9 +1631,9 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     # the two-input law may ask it for less than no thrust. Then the pair's own one-input
     # design flies instead, not the two-input law with half of it cut; near r* only in part
     # (beta, `pair_share`), since there the pair alone may not steer.
-    for i in range(N_ROTORS):
-        beta = _interp(sc, row0, row1, wgt, G_K1_ON)
-        if dist[i] > 1e-9 and not _in_pair(sc, base, i) and beta > 0.0:
+    beta = _interp(sc, row0, row1, wgt, G_K1_ON)
+    for i in range(N_ROTORS if beta > 0.0 else 0):
+        if dist[i] > 1e-9 and not _in_pair(sc, base, i):
             dfo = mg * (sc[base + B_BASIS + N_IN * i] * c1 + sc[base + B_BASIS + N_IN * i + 1] * c2)
             if dist[i] * thrust + dfo < 0.0:
                 cp = 0.0
