@@ -1003,6 +1003,35 @@ def test_a_plan_within_the_limits_whose_pair_cannot_carry_the_weight_is_warned_a
     assert not any("beyond the limits" in ln for ln in lines)
 
 
+def test_a_centre_of_mass_outside_the_rotors_left_is_reported_and_warned():
+    """STRETCHED's rear losses leave the centre of mass 2.9 mm beyond the pair's line, the
+    front rotor on the line's far side: quadftc vehicle's lines give the distance, the torque
+    m g d and Vehicle.spin_up_tilt (42 deg, above its tilt_max_deg 30, so beyond_limits
+    warns); its front losses (centre inside) say nothing of it."""
+    from quadftc.control.spinning import beyond_limits, recovery_lines
+
+    cfg = SpinConfig()
+    lines = recovery_lines(STRETCHED, cfg)
+    for k in (2, 4):
+        d, _ = STRETCHED.loss_offset(k)
+        tilt = STRETCHED.spin_up_tilt(k)
+        assert d * 1e3 == pytest.approx(2.86, abs=0.01) and tilt == pytest.approx(42.3, abs=0.1)
+        clause = (f"the centre of mass is {d * 1e3:.1f} mm outside the rotors left: until the "
+                  f"spin turns the body nothing cancels "
+                  f"{STRETCHED.mass_kg * STRETCHED.gravity_m_s2 * d:.3g} N m, of order "
+                  f"{tilt:.0f} deg of tilt")
+        assert lines[k - 1].endswith("; " + clause)
+        assert beyond_limits(STRETCHED, cfg, k) == (
+            f"stretched: after losing motor {k} {clause}, above its tilt_max_deg 30: the "
+            "spinning controller may not keep it flying (quadftc vehicle stretched; "
+            "docs/spinning-flight.md)")
+    for k in (1, 3):
+        assert "outside the rotors left" not in lines[k - 1]
+        assert beyond_limits(STRETCHED, cfg, k) is None
+    wide = dataclasses.replace(STRETCHED, tilt_max_deg=45.0)  # the forced tilt is within it
+    assert beyond_limits(wide, cfg, 2) is None
+
+
 @pytest.mark.parametrize(("name", "plan_off"), [("racer_xy", True), ("x450", False)])
 def test_flown_spin_is_where_the_spin_settles_in_flight(name, plan_off):
     """flown_spin predicts the steady spin flown after a loss (hover, no noise, motor 1 lost

@@ -5,6 +5,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from quadftc import PRESET_NAMES, InputError, PhysicsWarning, Rotor, Vehicle, load_vehicle, preset
 from quadftc.plant.model import attitude_trig
@@ -373,3 +375,76 @@ def test_hover_angular_acceleration_stays_positive_at_the_speed_floors_edge():
     edge = v.with_(speed_min_rad_s=0.999 * v.hover_speeds.min()).hover_angular_acceleration
     assert np.all(edge > 0.0)
     np.testing.assert_allclose(edge, (1 - 0.999 ** 2) * a0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("stretch", [1.05, 1.3])
+def test_loss_offset_of_a_stretched_x_is_the_distance_of_its_pair_line(stretch):
+    """Front rotors moved forward by `stretch`: after a rear loss the rotors left are the
+    pair (3, 4) and the front rotor 1 beyond their line from the centre of mass, so the
+    hull's nearest point is on that line, a (s - 1) / sqrt((s + 1)^2 + 4) away (a the
+    half-diagonal); after a front loss, and on the square frame, the centre is inside."""
+    a = 0.15
+    v = x_quad(rotors=(Rotor((a * stretch, -a), "ccw"), Rotor((-a, a), "ccw"),
+                       Rotor((a * stretch, a), "cw"), Rotor((-a, -a), "cw")))
+    line = a * (stretch - 1) / math.sqrt((stretch + 1) ** 2 + 4)
+    for k, other in ((2, 0), (4, 2)):  # rear losses; `other`: the front rotor left (0-based)
+        d, w = v.loss_offset(k)
+        assert d == pytest.approx(line, rel=1e-12)
+        assert w[k - 1] == 0.0 and w[other] == 0.0 and w.sum() == pytest.approx(1.0)
+        assert math.hypot(*(w @ v.positions)) == pytest.approx(d, rel=1e-12)
+    for k in (1, 3):
+        assert v.loss_offset(k)[0] == 0.0 and v.spin_up_tilt(k) == 0.0
+    assert all(x_quad().loss_offset(k)[0] == 0.0 for k in range(1, 5))
+
+
+@pytest.mark.parametrize("products", [(0.0, 0.0, 0.0), (3e-4, -2e-4, 1e-4)])
+def test_spin_up_tilt_is_the_plants_tilt_over_yaw_acceleration_at_the_least_torque(products):
+    """Vehicle.spin_up_tilt against the plant's derivative (the mixer, full inertia) at rest
+    with rotor k gone and the thrusts m g w of loss_offset: degrees(|(dp, dq)| / |dr|), and
+    the roll-pitch torque those thrusts leave is m g d."""
+    from quadftc.plant.model import NX, X_QUAT, X_RATE, X_ROTOR, plant_deriv
+
+    a = 0.15
+    v = x_quad(rotors=(Rotor((0.2, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((0.2, a), "cw"),
+                       Rotor((-a, -a), "cw")), products_of_inertia_kg_m2=products)
+    for k in (2, 4):
+        d, w = v.loss_offset(k)
+        speeds = np.sqrt(w * v.mass_kg * v.gravity_m_s2 / v.thrust_coefficients)
+        x = np.zeros(NX)
+        x[X_QUAT] = 1.0
+        x[X_ROTOR:X_ROTOR + 4] = speeds
+        eff = np.ones(4)
+        eff[k - 1] = 0.0
+        acc = np.array(plant_deriv(x, speeds.copy(), eff, np.zeros(3), v.pack())[X_RATE:X_RATE + 3])
+        torque = v.inertia_matrix @ acc
+        assert math.hypot(torque[0], torque[1]) == pytest.approx(
+            v.mass_kg * v.gravity_m_s2 * d, rel=1e-9)
+        tilt = math.degrees(math.hypot(acc[0], acc[1]) / abs(acc[2]))
+        assert v.spin_up_tilt(k) == pytest.approx(tilt, rel=1e-9)
+        assert tilt > 5.0  # a real offset, not a zero that agrees with a zero
+
+
+triangle = st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)), min_size=3,
+                    max_size=3)
+
+
+@settings(max_examples=300, deadline=None)
+@given(triangle, st.integers(0, 2**32 - 1))
+def test_hull_point_is_the_least_thrust_weighted_position(points, seed):
+    """Over rotor triangles: the weights are convex, their point is at the returned
+    distance, no other convex weighting (random, and each vertex) comes nearer the centre,
+    and the distance is 0 exactly when the centre is inside (signs of the edges' cross
+    products, an independent test)."""
+    from quadftc.plant.vehicle import _nearest_hull_point
+
+    p = np.array(points)
+    w, d = _nearest_hull_point(p)
+    assert np.all(w >= 0.0) and w.sum() == pytest.approx(1.0, abs=1e-12)
+    assert math.hypot(*(w @ p)) == pytest.approx(d, abs=1e-12)
+    others = np.vstack([np.random.default_rng(seed).dirichlet(np.ones(3), 500), np.eye(3)])
+    assert np.hypot(*(others @ p).T).min() >= d - 1e-12
+    cross = [p[i, 0] * p[j, 1] - p[i, 1] * p[j, 0] for i, j in ((0, 1), (1, 2), (2, 0))]
+    inside = all(c > 1e-9 for c in cross) or all(c < -1e-9 for c in cross)
+    outside = not (all(c > -1e-9 for c in cross) or all(c < 1e-9 for c in cross))
+    assert not inside or d == 0.0
+    assert not outside or d > 0.0

@@ -1179,11 +1179,14 @@ def recovery_limits(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
 
 def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     """Why the spinning controller is not expected to recover v after losing `motor`, or None
-    when the steady spin it would fly meets cfg's limits (recovery_limits)."""
+    when the steady spin it would fly meets cfg's limits (recovery_limits), its pair lifts
+    the weight, and the spin-up's forced tilt (Vehicle.spin_up_tilt) is within the vehicle's
+    tilt_max_deg."""
     row = _plan_table(v, cfg)[motor - 1]
     feasible, spin, speed = row[:L_ROTORS]
     falls = _falls(row)
-    if feasible and not falls:
+    tips = v.spin_up_tilt(motor) > v.tilt_max_deg
+    if feasible and not falls and not tips:
         return None
     if not np.isfinite(spin):
         return f"{v.name}: after losing motor {motor} there is no relaxed hover at all"
@@ -1194,6 +1197,8 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     why = [] if feasible else [f"the steady spin is beyond the limits ({'; '.join(missed)})"]
     if falls:
         why.append(_fall_text(row))
+    if tips:
+        why.append(_offset_text(v, motor)[2:] + f", above its tilt_max_deg {v.tilt_max_deg:g}")
     verdict = "may not keep it flying" if feasible else "is not expected to keep it flying"
     return (f"{v.name}: after losing motor {motor} {' and '.join(why)}: the spinning "
             f"controller {verdict} (quadftc vehicle {v.name}; docs/spinning-flight.md)")
@@ -1220,6 +1225,17 @@ def _fall_text(row: np.ndarray) -> str:
     return (f"the pair left lifts at most {100 * row[L_LIFT]:.0f} % of the weight until the "
             f"opposite rotor can come in at a spin of {row[L_R_ON]:.1f} rad/s, so it falls "
             f"until then{bound}")
+
+
+def _offset_text(v: Vehicle, k: int) -> str:
+    """The tilt the spin-up cannot avoid when the centre of mass is outside the rotors left
+    (Vehicle.loss_offset, Vehicle.spin_up_tilt; docs/spinning-flight.md), else ''."""
+    d, _ = v.loss_offset(k)
+    if d == 0.0:
+        return ""
+    return (f"; the centre of mass is {d * 1e3:.1f} mm outside the rotors left: until the spin "
+            f"turns the body nothing cancels {v.mass_kg * v.gravity_m_s2 * d:.3g} N m, of "
+            f"order {v.spin_up_tilt(k):.0f} deg of tilt")
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
@@ -1251,7 +1267,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
                    f"rad/s (body rate {row[L_BODY]:.1f}{_flown_text(row)}), fastest rotor at "
                    f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
-                   f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)")
+                   f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)"
+                   + _offset_text(v, k))
     return out
 
 

@@ -278,6 +278,31 @@ class Vehicle:
         a = self.loss_tilt_acceleration(k)
         return a, float(np.degrees(a * latency_s ** 2 / 2)), a * latency_s
 
+    def loss_offset(self, k: int) -> tuple[float, np.ndarray]:
+        """(d [m], w): how far the centre of mass lies outside the convex hull of the rotors
+        left after rotor k's (1-4) loss, 0 inside it, and the thrust fractions w ((4,), sum
+        1, w_k = 0) whose thrust acts at the hull point nearest to it. With thrusts >= 0
+        summing to T, the roll-pitch torque is at least T d, reached at T w."""
+        left = [i for i in range(N_ROTORS) if i != k - 1]
+        w = np.zeros(N_ROTORS)
+        w[left], d = _nearest_hull_point(self.positions[left])
+        return d, w
+
+    def spin_up_tilt(self, k: int) -> float:
+        """[deg] The tilt of order of which rotor k's loss forces during the spin-up when the
+        centre of mass is outside the rotors left (loss_offset d > 0): the least torque, m g d
+        at the thrusts m g w, tilts the body at a_xy while their drag torque spins it up at
+        a_z (both |I^-1 tau|, from rest); the torque stays fixed in space until the body has
+        turned about 1 rad, at t^2 = 2 / a_z, and by then has tilted it a_xy t^2 / 2 =
+        a_xy / a_z rad. 0 inside the hull; inf if those thrusts have no yaw torque."""
+        d, w = self.loss_offset(k)
+        if d == 0.0:
+            return 0.0
+        acc = np.linalg.solve(self.inertia_matrix,
+                              self.mass_kg * self.gravity_m_s2 * (w @ self.torque_per_thrust()))
+        a_xy, a_z = float(np.hypot(acc[0], acc[1])), abs(float(acc[2]))
+        return float(np.degrees(a_xy / a_z)) if a_z > 0.0 else float("inf")
+
     def pack(self) -> np.ndarray:
         """The flat float64 array the compiled core reads (slots V_*); cached per vehicle."""
         return _packed(self).copy()
@@ -296,6 +321,27 @@ def mixer_matrix(pos: np.ndarray, sense: np.ndarray, b: np.ndarray, d: np.ndarra
     M[2] = -pos[:, 0] * b
     M[3] = -sense * d
     return M
+
+
+def _nearest_hull_point(p: np.ndarray) -> tuple[np.ndarray, float]:
+    """(w, d): convex weights w ((3,), sum 1) of the point of the triangle p ((3, 2)) nearest
+    the origin and its distance d [m]: the origin's barycentric coordinates and 0 inside,
+    else the nearest point of an edge."""
+    c = np.array([p[(i + 1) % 3, 0] * p[(i + 2) % 3, 1] - p[(i + 1) % 3, 1] * p[(i + 2) % 3, 0]
+                  for i in range(3)])  # twice the signed area each vertex's weight is of
+    if abs(c.sum()) > 1e-12 * max(float(np.abs(p).max()), 1e-12) ** 2:
+        w = c / c.sum()
+        if np.all(w >= -1e-12):  # on an edge to rounding: on it
+            return np.clip(w, 0.0, None) / np.clip(w, 0.0, None).sum(), 0.0
+    best, out = np.inf, np.zeros(3)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        e = p[j] - p[i]
+        t = float(np.clip(-(p[i] @ e) / max(float(e @ e), 1e-300), 0.0, 1.0))
+        dist = float(np.hypot(*(p[i] + t * e)))
+        if dist < best:
+            best, out = dist, np.zeros(3)
+            out[i], out[j] = 1.0 - t, t
+    return out, best
 
 
 def _opposites(pos: np.ndarray) -> np.ndarray | None:
