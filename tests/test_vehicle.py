@@ -448,3 +448,18 @@ def test_hull_point_is_the_least_thrust_weighted_position(points, seed):
     outside = not (all(c > -1e-9 for c in cross) or all(c < 1e-9 for c in cross))
     assert not inside or d == 0.0
     assert not outside or d > 0.0
+
+
+def test_hull_distance_is_zero_where_the_centre_is_on_the_pair_line_to_rounding():
+    """An X frame with unequal arms on each diagonal (0.15 and 0.11 m), turned by any angle,
+    keeps the centre of mass on every pair's line: d is exactly 0 (so no report of an
+    offset), though the turned coordinates put the centre a rounding error to either side
+    of the line."""
+    from quadftc.plant.vehicle import _nearest_hull_point
+
+    square = np.array([[0.15, -0.15], [-0.11, 0.11], [0.11, 0.11], [-0.15, -0.15]])
+    for ang in np.linspace(0.0, 1.5, 301):
+        rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+        turned = square @ rot.T
+        for k in range(4):
+            assert _nearest_hull_point(np.delete(turned, k, axis=0))[1] == 0.0
