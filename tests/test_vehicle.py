@@ -463,3 +463,30 @@ def test_hull_distance_is_zero_where_the_centre_is_on_the_pair_line_to_rounding(
         turned = square @ rot.T
         for k in range(4):
             assert _nearest_hull_point(np.delete(turned, k, axis=0))[1] == 0.0
+
+
+def test_spin_up_tilt_is_what_the_plant_tilts_in_open_loop_by_the_first_radian():
+    """STRETCHED's rear loss, the plant (RK4, 1 ms) from rest at the least-torque thrusts
+    held, nothing controlling: by t = sqrt(2 / a_z), when the spin-up has turned the body 1
+    rad, the tilt is 0.85-1.0 of Vehicle.spin_up_tilt (measured 0.92 here and 0.90 on a
+    2.9 kg frame stretched 1.21: the torque turning with the body, the rotors' momentum and
+    drag take the rest)."""
+    from vehicles import STRETCHED as v
+
+    from quadftc.plant.model import NX, X_QUAT, X_ROTOR, body_z, rk4_step
+
+    for k in (2, 4):
+        _, w = v.loss_offset(k)
+        speeds = np.sqrt(w * v.mass_kg * v.gravity_m_s2 / v.thrust_coefficients)
+        acc = np.linalg.solve(v.inertia_matrix,
+                              v.mass_kg * v.gravity_m_s2 * (w @ v.torque_per_thrust()))
+        x = np.zeros(NX)
+        x[X_QUAT] = 1.0
+        x[X_ROTOR:X_ROTOR + 4] = speeds
+        eff = np.ones(4)
+        eff[k - 1] = 0.0
+        vp = v.pack()
+        for _ in range(round(math.sqrt(2.0 / abs(acc[2])) / 1e-3)):
+            rk4_step(x, speeds.copy(), eff, np.zeros(3), vp, 1e-3)
+        tilt = math.degrees(math.acos(body_z(*x[X_QUAT:X_QUAT + 4])[2]))
+        assert 0.85 * v.spin_up_tilt(k) < tilt < v.spin_up_tilt(k)
