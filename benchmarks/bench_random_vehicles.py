@@ -93,15 +93,20 @@ def main(seed: int, n: int, delay_ms: int = 0) -> None:
                   for v in vehicles for k in (1, 2, 3, 4)]
         lost = met = 0
         per: dict[str, list[int]] = {}
+        offset = [0, 0, 0]  # flights whose spin-up tilt passes tilt_max_deg: all, lost, met
         for s, r in zip(faulty, simulate_batch(faulty), strict=True):
             m = r.metrics
             row = per.setdefault(s.plant.name, [0, 0])
+            forced = s.plant.spin_up_tilt(s.faults[0].motor) > s.plant.tilt_max_deg
+            offset[0] += forced
             if m["crashed"]:
                 lost += 1
                 row[0] += 1
+                offset[1] += forced
             elif m["rmse_post_fault_m"] <= 0.1:
                 met += 1
                 row[1] += 1
+                offset[2] += forced
         print(f"every motor lost at 22 s, switch {delay_ms} ms later, {where}: {lost} of "
               f"{len(faulty)} lost, "
               f"{len(faulty) - lost - met} survive with RMSE after > 0.1 m, {met} meet 0.1 m; "
@@ -112,6 +117,9 @@ def main(seed: int, n: int, delay_ms: int = 0) -> None:
             print(f"  T/W {lo:.1f}-{hi:.1f}: {len(names)} vehicles, "
                   f"{sum(per[n][0] == 4 for n in names)} lose all four motors, "
                   f"{sum(per[n][0] for n in names)} of {4 * len(names)} flights lost")
+        print(f"  centre of mass outside the rotors left, spin-up tilt above tilt_max_deg "
+              f"(Vehicle.spin_up_tilt): {offset[0]} flights, {offset[1]} lost, {offset[2]} meet "
+              "0.1 m")
 
 
 def thrust_to_weight(v: Vehicle) -> float:

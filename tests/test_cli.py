@@ -246,6 +246,24 @@ def test_controller_flag_changes_the_outcome(tmp_path):
     assert not m_spin["crashed"] and m_spin["flip_time_s"] is None
 
 
+def test_spin_flag_sets_the_spinning_controller_it_flies(tmp_path):
+    """--spin's fields reach scenario.json and the flight: on `physical` with motor 1 lost
+    at 22 s, a softer position loop (kp=3, from 6) flies differently after the switch, the
+    same before it."""
+    args = ("--controller", "spin", "--vehicle", "physical", "--fault-motor", "1",
+            "--duration", "23.5")
+    m0, scn0, a = run(tmp_path, *args)
+    m1, scn1, b = run(tmp_path, *args, "--spin", "kp=3,pair_only=true", "--spin", "ki=none",
+                      name="b")
+    assert scn0["spin"]["kp"] == 6.0 and not scn0["spin"]["pair_only"]
+    assert scn1["spin"]["kp"] == 3.0 and scn1["spin"]["pair_only"]
+    assert scn1["spin"]["ki"] < scn0["spin"]["ki"]  # none: the rule's, which follows kp
+    after = a["t_s"] > 22.0
+    assert np.array_equal(a["z_m"][~after], b["z_m"][~after])
+    gap = np.hypot(a["x_m"][after] - b["x_m"][after], a["y_m"][after] - b["y_m"][after])
+    assert gap.max() > 0.01
+
+
 def test_observer_flags(tmp_path):
     m_t1, scn, _ = run(tmp_path, "--duration", "22.5")
     m_lu, scn2, _ = run(tmp_path, "--observer", "luenberger", "--duration", "22.5", name="l")
@@ -295,6 +313,14 @@ BAD = [
     (["run", "--fault-motor", "none", "--fault-time", "3"], "need a --fault-motor"),
     (["run", "--path", "circle", "--vehicle", "physical", "--duration", "5",
       "--fault-motor", "none", "--gyro-range", "0"], "'0'"),
+    (["run", "--spin", "boost=0"], "needs --controller spin"),
+    (["run", "--controller", "spin", "--spin", "pair_onl=true"], "'pair_onl=true'"),
+    (["run", "--controller", "spin", "--spin", "boost=abc"], "'abc'"),
+    (["run", "--controller", "spin", "--spin", "boost=nan"], "nan"),
+    (["run", "--controller", "spin", "--spin", "boost=1.5"], "1.5"),
+    (["run", "--controller", "spin", "--spin", "pair_only=1"], "pair_only must be true or false"),
+    (["run", "--controller", "spin", "--spin", "boost=0", "--spin", "boost=0.5"], "twice"),
+    (["run", "--controller", "spin", "--spin", "kp=0"], "kp=0 must be above 0"),
     (["vehicle", "nope"], "'nope'"),
     (["frobnicate"], "frobnicate"),
     ([], "command"),

@@ -133,6 +133,10 @@ def _parser() -> _Parser:
                    help="consecutive samples beyond the threshold before a fault is declared "
                         "(default: 1; 2 for the paper detector with --controller spin)")
     r.add_argument("--switch-delay", type=_number("switch delay [s]", 0.0, hi=60.0), default=0.0)
+    r.add_argument("--spin", action="append", default=None, metavar="KEY=VALUE,...",
+                   help="with --controller spin: the spinning controller's settings, any field "
+                        "of SpinConfig, e.g. pair_only=true,boost=0 (repeatable; values are "
+                        "numbers, true/false, or none for ki; docs/spinning-flight.md)")
     r.add_argument("--deriv-tau", type=_number("derivative filter tau [s]", 0.0, hi=10.0),
                    default=None,
                    help="MSSC: 0 = the paper's raw backward differences, >0 = filtered "
@@ -298,6 +302,42 @@ def _faults_from_args(a: argparse.Namespace):
     return (Fault(int(motor), at, sev),)
 
 
+def _spin_from_args(texts: list[str] | None):
+    """SpinConfig from --spin's ``key=value,...`` texts (the fields of SpinConfig)."""
+    import dataclasses
+
+    from ._schema import validate
+    from .control.spinning import SpinConfig
+
+    if not texts:
+        return SpinConfig()
+    names = [f.name for f in dataclasses.fields(SpinConfig)]
+    flags = {f.name for f in dataclasses.fields(SpinConfig) if isinstance(f.default, bool)}
+    data: dict[str, object] = {}
+    for text in texts:
+        for part in text.split(","):
+            key, sep, value = (x.strip() for x in part.partition("="))
+            if not sep or key not in names:
+                raise InputError(f"--spin {text!r}: expected key=value pairs with keys "
+                                 f"{', '.join(names)}; got {part!r}")
+            if key in data:
+                raise InputError(f"--spin: key '{key}' given twice")
+            if key in flags or value in ("true", "false"):
+                if value not in ("true", "false"):
+                    raise InputError(f"--spin {text!r}: {key} must be true or false, got "
+                                     f"{value!r}")
+                data[key] = value == "true"
+            elif value == "none":
+                data[key] = None
+            else:
+                try:
+                    data[key] = float(value)
+                except ValueError:
+                    raise InputError(f"--spin {text!r}: {key} must be a number, true, false "
+                                     f"or none, got {value!r}") from None
+    return validate(SpinConfig, data, f"--spin {','.join(texts)}: ")
+
+
 def _scenario_from_args(a: argparse.Namespace):
     from pydantic import ValidationError
 
@@ -322,7 +362,10 @@ def _scenario_from_args(a: argparse.Namespace):
         raise InputError("--loss-threshold is the rate detector's; the paper detector's is "
                          "--threshold")
     persistence = a.persistence or (2 if spin and kind == "paper" else 1)
+    if a.spin and not spin:
+        raise InputError("--spin sets the spinning controller; it needs --controller spin")
     try:
+        spin_cfg = _spin_from_args(a.spin)
         vehicle = load_vehicle(a.vehicle)
         path = load_path(a.path)
         faults = _faults_from_args(a)
@@ -348,6 +391,7 @@ def _scenario_from_args(a: argparse.Namespace):
             mssc=mssc,
             scheme=a.controller,
             switch_delay=a.switch_delay,
+            spin=spin_cfg,
             path=path,
             duration=a.duration,
             seed=a.seed,
