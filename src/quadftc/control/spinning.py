@@ -1233,9 +1233,11 @@ def _offset_text(v: Vehicle, k: int) -> str:
     d, _ = v.loss_offset(k)
     if d == 0.0:
         return ""
+    tilt = v.spin_up_tilt(k)
     return (f"; the centre of mass is {d * 1e3:.1f} mm outside the rotors left: until the spin "
-            f"turns the body nothing cancels {v.mass_kg * v.gravity_m_s2 * d:.3g} N m, of "
-            f"order {v.spin_up_tilt(k):.0f} deg of tilt")
+            f"turns the body nothing cancels {v.mass_kg * v.gravity_m_s2 * d:.3g} N m, "
+            + (f"of order {tilt:.0f} deg of tilt" if np.isfinite(tilt) else
+               "and the least-torque thrusts have no yaw torque to spin it up"))
 
 
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:

@@ -289,12 +289,13 @@ class Vehicle:
         return d, w
 
     def spin_up_tilt(self, k: int) -> float:
-        """[deg] The tilt of order of which rotor k's loss forces during the spin-up when the
-        centre of mass is outside the rotors left (loss_offset d > 0): the least torque, m g d
+        """[deg] The order of the tilt rotor k's loss forces during the spin-up when the
+        centre of mass is outside the rotors left (loss_offset d > 0). The least torque, m g d
         at the thrusts m g w, tilts the body at a_xy while their drag torque spins it up at
         a_z (both |I^-1 tau|, from rest); the torque stays fixed in space until the body has
         turned about 1 rad, at t^2 = 2 / a_z, and by then has tilted it a_xy t^2 / 2 =
-        a_xy / a_z rad. 0 inside the hull; inf if those thrusts have no yaw torque."""
+        a_xy / a_z rad. 0 inside the hull; inf if those thrusts have no yaw torque (no
+        spin-up ends it)."""
         d, w = self.loss_offset(k)
         if d == 0.0:
             return 0.0
