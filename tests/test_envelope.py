@@ -236,6 +236,23 @@ def test_envelope_gives_each_motors_tip_from_the_vehicle():
                             f"{a * 0.1:.1f} rad/s at 100 ms) |")
 
 
+def test_envelope_names_the_motors_whose_loss_leaves_the_centre_outside_the_rotors_left():
+    """STRETCHED's rear motors (2, 4) leave the centre of mass 2.9 mm beyond the pair's line:
+    ENVELOPE.md says so for them, with Vehicle.spin_up_tilt, and not for the front ones, nor
+    for `physical`."""
+    from vehicles import STRETCHED
+
+    env = hand_envelope()
+    motors = sorted({r["motor"] for r in env.rows})
+    text = markdown(Envelope(STRETCHED, env.path, env.rows), figure=None)
+    for k in motors:
+        line = (f"Motor {k}: the centre of mass is 2.9 mm outside the rotors left, a torque no "
+                "thrust cancels until the spin turns the body: a tilt of order "
+                f"{STRETCHED.spin_up_tilt(k):.0f} deg during the spin-up whatever the latency")
+        assert (line in text) == (k in (2, 4))
+    assert 4 in motors and "outside the rotors left" not in markdown(env, figure=None)
+
+
 def test_envelope_cli_warns_for_each_motor_whose_steady_spin_is_beyond_the_limits(tmp_path,
                                                                                  capsys):
     assert main(["envelope", "--vehicle", "x500", "--max-delay", "0", "--fault-times", "15",

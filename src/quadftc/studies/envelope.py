@@ -170,6 +170,14 @@ def markdown(env: Envelope, figure: str | None = "envelope.png") -> str:
     L.append("Tip before the switch: how fast the loss tips the vehicle while nothing answers it "
              "(`Vehicle.loss_tilt_acceleration`), and the tilt and rate that leaves.")
     L.append("")
+    for k in env.motors:
+        d, _ = env.vehicle.loss_offset(k)
+        if d > 0.0:
+            L.append(f"Motor {k}: the centre of mass is {1e3 * d:.1f} mm outside the rotors "
+                     f"left, a torque no thrust cancels until the spin turns the body: a tilt "
+                     f"of order {env.vehicle.spin_up_tilt(k):.0f} deg during the spin-up "
+                     "whatever the latency (`Vehicle.spin_up_tilt`; docs/spinning-flight.md, "
+                     "section 5).\n")
     L.append("Survivors per switch delay (all motors and fault times):\n")
     L.append("| Switch delay | " + " | ".join(f"{1e3 * d:.0f} ms" for d in delays) + " |")
     L.append("|---|" + "---|" * len(delays))
