@@ -308,3 +308,29 @@ def report_counts():
         with open(target, "a") as fh:
             fh.write(json.dumps({f"{w} exit {rc}": n for (w, rc), n in sorted(COUNTS.items())})
                      + "\n")
+
+
+# ---------------------------------------------------------------- quadftc run --spin
+SPIN_KEYS = ["q_rate", "q_axis", "q_input", "r_input", "kp", "kd", "ki", "tilt_max",
+             "spin_limit", "boost", "boost_rate", "boost_time", "boost_max_g", "thrust_use",
+             "inertia_error", "asymmetry_error", "pair_only", "pair", "", "KP"]
+spin_value = st.one_of(number_text(-1, 1e4), st.sampled_from(["true", "false", "none", "1"]))
+spin_arg = st.lists(st.tuples(st.sampled_from(SPIN_KEYS), spin_value), min_size=1,
+                    max_size=3).map(lambda kv: ",".join(f"{k}={v}" for k, v in kv))
+
+
+@settings(max_examples=max(EXAMPLES // 3, 5), deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(spin_arg, min_size=1, max_size=2))
+def test_fuzz_run_spin_settings(texts):
+    """Any --spin text: a flight (the gain tables designed with those settings) or one error
+    line, never an exception; the x450 with motor 1 lost 0.1 s into a 0.4 s flight."""
+    argv = ["run", "--controller", "spin", "--vehicle", "x450", "--duration", "0.4",
+            "--fault-time", "0.1", "--no-figures"]
+    for t in texts:
+        argv += ["--spin", t]
+    with workdir() as root:
+        out = root / "out"
+        before = {p.name for p in root.iterdir()}
+        rc, err = run_main([*argv, "--out", str(out)])
+        check_outcome(rc, err, out, root, before, "run --spin")
