@@ -264,6 +264,24 @@ def test_spin_flag_sets_the_spinning_controller_it_flies(tmp_path):
     assert gap.max() > 0.01
 
 
+def test_stretched_example_is_the_tests_vehicle_and_its_rear_losses_are_reported(capsys):
+    """examples/stretched_x.toml is the tests' STRETCHED (but for name and description), and
+    `quadftc vehicle` on it gives the centre-of-mass clause on motors 2 and 4 only."""
+    import dataclasses
+
+    from vehicles import STRETCHED
+
+    from quadftc import load_vehicle
+
+    path = Path(__file__).parents[1] / "examples" / "stretched_x.toml"
+    v = load_vehicle(str(path))
+    assert dataclasses.replace(v, name=STRETCHED.name, description="") == STRETCHED
+    assert main(["vehicle", str(path)]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("#   motor")]
+    assert [("2.9 mm outside the rotors left" in ln) for ln in lines] == [False, True, False,
+                                                                          True]
+
+
 def test_observer_flags(tmp_path):
     m_t1, scn, _ = run(tmp_path, "--duration", "22.5")
     m_lu, scn2, _ = run(tmp_path, "--observer", "luenberger", "--duration", "22.5", name="l")
