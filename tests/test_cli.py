@@ -258,6 +258,8 @@ def test_spin_flag_sets_the_spinning_controller_it_flies(tmp_path):
     assert scn0["spin"]["kp"] == 6.0 and not scn0["spin"]["pair_only"]
     assert scn1["spin"]["kp"] == 3.0 and scn1["spin"]["pair_only"]
     assert scn1["spin"]["ki"] < scn0["spin"]["ki"]  # none: the rule's, which follows kp
+    from quadftc.control.spinning import default_ki
+    assert scn1["spin"]["ki"] == pytest.approx(default_ki(3.0, scn1["spin"]["kd"]))  # not 0
     after = a["t_s"] > 22.0
     assert np.array_equal(a["z_m"][~after], b["z_m"][~after])
     gap = np.hypot(a["x_m"][after] - b["x_m"][after], a["y_m"][after] - b["y_m"][after])

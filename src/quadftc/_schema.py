@@ -90,6 +90,22 @@ def validate(kind: type[T], data: Any, where: str = "") -> T:
         raise InputError(explain(e, where)) from None
 
 
+def key_values(option: str, text: str, names: list[str],
+               data: dict[str, str] | None = None) -> dict[str, str]:
+    """The ``key=value,...`` text of a command-line option as {key: value} (stripped), added
+    to data (a key already there counts as given twice); InputError names the bad part."""
+    out = {} if data is None else data
+    for part in text.split(","):
+        key, sep, value = (x.strip() for x in part.partition("="))
+        if not sep or key not in names:
+            raise InputError(f"{option} {text!r}: expected key=value pairs with keys "
+                             f"{', '.join(names)}; got {part!r}")
+        if key in out:
+            raise InputError(f"{option} {text!r}: key '{key}' given twice")
+        out[key] = value
+    return out
+
+
 def finite_or_none(v: Any) -> float | None:
     """A JSON-safe number: None for None, NaN or infinity (JSON has no NaN)."""
     if v is None:

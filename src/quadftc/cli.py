@@ -306,35 +306,31 @@ def _spin_from_args(texts: list[str] | None):
     """SpinConfig from --spin's ``key=value,...`` texts (the fields of SpinConfig)."""
     import dataclasses
 
-    from ._schema import validate
+    from ._schema import key_values, validate
     from .control.spinning import SpinConfig
 
     if not texts:
         return SpinConfig()
     names = [f.name for f in dataclasses.fields(SpinConfig)]
     flags = {f.name for f in dataclasses.fields(SpinConfig) if isinstance(f.default, bool)}
-    data: dict[str, object] = {}
+    given: dict[str, str] = {}
     for text in texts:
-        for part in text.split(","):
-            key, sep, value = (x.strip() for x in part.partition("="))
-            if not sep or key not in names:
-                raise InputError(f"--spin {text!r}: expected key=value pairs with keys "
-                                 f"{', '.join(names)}; got {part!r}")
-            if key in data:
-                raise InputError(f"--spin: key '{key}' given twice")
-            if key in flags or value in ("true", "false"):
-                if value not in ("true", "false"):
-                    raise InputError(f"--spin {text!r}: {key} must be true or false, got "
-                                     f"{value!r}")
-                data[key] = value == "true"
-            elif value == "none":
-                data[key] = None
-            else:
-                try:
-                    data[key] = float(value)
-                except ValueError:
-                    raise InputError(f"--spin {text!r}: {key} must be a number, true, false "
-                                     f"or none, got {value!r}") from None
+        key_values("--spin", text, names, given)
+    data: dict[str, object] = {}
+    for key, value in given.items():
+        if key in flags or value in ("true", "false"):
+            if value not in ("true", "false"):
+                raise InputError(f"--spin {key}={value}: {key} must be true or false, got "
+                                 f"{value!r}")
+            data[key] = value == "true"
+        elif value == "none":
+            data[key] = None
+        else:
+            try:
+                data[key] = float(value)
+            except ValueError:
+                raise InputError(f"--spin {key}={value}: {key} must be a number, true, false "
+                                 f"or none, got {value!r}") from None
     return validate(SpinConfig, data, f"--spin {','.join(texts)}: ")
 
 

@@ -1185,7 +1185,7 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     row = _plan_table(v, cfg)[motor - 1]
     feasible, spin, speed = row[:L_ROTORS]
     falls = _falls(row)
-    tips = v.spin_up_tilt(motor) > v.tilt_max_deg
+    tips = v.spin_up_tilt(motor) > v.tilt_max_deg  # 0 with the centre inside the rotors left
     if feasible and not falls and not tips:
         return None
     if not np.isfinite(spin):
@@ -1198,7 +1198,7 @@ def beyond_limits(v: Vehicle, cfg: SpinConfig, motor: int) -> str | None:
     if falls:
         why.append(_fall_text(row))
     if tips:
-        why.append(_offset_text(v, motor)[2:] + f", above its tilt_max_deg {v.tilt_max_deg:g}")
+        why.append(f"{_offset_text(v, motor)}, above its tilt_max_deg {v.tilt_max_deg:g}")
     verdict = "may not keep it flying" if feasible else "is not expected to keep it flying"
     return (f"{v.name}: after losing motor {motor} {' and '.join(why)}: the spinning "
             f"controller {verdict} (quadftc vehicle {v.name}; docs/spinning-flight.md)")
@@ -1234,7 +1234,7 @@ def _offset_text(v: Vehicle, k: int) -> str:
     if d == 0.0:
         return ""
     tilt = v.spin_up_tilt(k)
-    return (f"; the centre of mass is {d * 1e3:.1f} mm outside the rotors left: until the spin "
+    return (f"the centre of mass is {d * 1e3:.1f} mm outside the rotors left: until the spin "
             f"turns the body nothing cancels {v.mass_kg * v.gravity_m_s2 * d:.3g} N m, "
             + (f"of order {tilt:.0f} deg of tilt" if np.isfinite(tilt) else
                "and the least-torque thrusts have no yaw torque to spin it up"))
@@ -1270,7 +1270,7 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
                    f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
                    f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)"
-                   + _offset_text(v, k))
+                   + (f"; {offset}" if (offset := _offset_text(v, k)) else ""))
     return out
 
 

@@ -21,7 +21,7 @@ from typing import Annotated, Literal
 import numpy as np
 
 from .._jit import jit_inline
-from .._schema import MAX_DURATION_S, InputError, bounds, frozen, validate
+from .._schema import MAX_DURATION_S, InputError, bounds, frozen, key_values, validate
 from .model import X_ROTOR
 from .vehicle import N_ROTORS
 
@@ -120,19 +120,9 @@ def first_fault(faults: tuple[Fault, ...]) -> Fault | None:
 
 def parse_fault_arg(text: str) -> Fault:
     """A fault from the command line's ``motor=2,type=stuck,at=22`` form."""
-    names = {"motor": "motor", "type": "type", "at": "at", "until": "until",
-             "severity": "severity", "speed": "speed", "period": "period", "duty": "duty",
-             "ramp": "ramp"}
+    names = ["motor", "type", "at", "until", "severity", "speed", "period", "duty", "ramp"]
     data: dict[str, object] = {}
-    for part in text.split(","):
-        key, sep, value = part.partition("=")
-        key = key.strip()
-        if not sep or key not in names:
-            raise InputError(f"--fault {text!r}: expected key=value pairs with keys "
-                             f"{', '.join(names)}; got {part!r}")
-        if key in data:
-            raise InputError(f"--fault {text!r}: key '{key}' given twice")
-        value = value.strip()
+    for key, value in key_values("--fault", text, names).items():
         if key == "type":
             data[key] = value
             continue
