@@ -1,5 +1,7 @@
 """Paths: families against their closed forms, smoothness, waypoints, CSV, files, feasibility."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -14,7 +16,7 @@ from quadftc import (
     load_path,
     preset,
 )
-from quadftc.paths import check_feasible, parse_path_csv, parse_path_toml, sample_path
+from quadftc.paths import CsvPath, check_feasible, parse_path_csv, parse_path_toml, sample_path
 from quadftc.paths.evaluate import REF_ACC, REF_JERK, REF_POS, REF_VEL, REF_YAW
 from quadftc.paths.minsnap import min_snap
 
@@ -236,6 +238,38 @@ def test_infeasible_paths_are_refused_naming_time_and_demand():
     with pytest.raises(InputError, match=thrust):
         check_feasible(hard, preset("x500").with_(tilt_max_deg=80.0), 50.0)
     check_feasible(PATH_NAMES["circle"], preset("crazyflie"), 50.0)  # the default is flyable
+
+
+def _moving_csv(v_start: float, v_end: float) -> CsvPath:
+    """1 m up, x from a start speed to an end speed over 20 s in 0.1 s samples."""
+    t = np.linspace(0.0, 20.0, 201)
+    x = v_start * t + (v_end - v_start) * t ** 2 / 40.0
+    return parse_path_csv("t,x,y,z\n" + "\n".join(f"{a:.3f},{b:.6f},0,1" for a, b in
+                                                    zip(t, x, strict=True)))
+
+
+@pytest.mark.parametrize("v_start,v_end,row,when", [(0.5, 0.0, "first", 10.0),
+                                                     (0.0, 0.5, "last", 30.0)])
+def test_csv_that_starts_or_ends_moving_is_refused_with_the_reason(v_start, v_end, row, when):
+    # 0.5 m/s stopped within one 0.1 s sample: about 20 m/s^2 (64 deg); the hint names the
+    # interval. The climb of 10 s puts the file's t = 0 at flight t = 10.
+    path = _moving_csv(v_start, v_end)
+    np.testing.assert_allclose(path.rest_pieces_s, [[10.0, 10.1], [29.9, 30.0]], atol=1e-9)
+    hint = rf"at t = (\d+\.\d+) s.*file's {row} sample interval"
+    with pytest.raises(InputError, match=hint) as e:
+        check_feasible(path, preset("physical"), 40.0)
+    t_bad = float(re.search(r"at t = (\d+\.\d+) s", str(e.value)).group(1))
+    assert abs(t_bad - when) <= 0.1
+
+
+def test_csv_refused_inside_the_file_gets_no_rest_hint():
+    t = np.linspace(0.0, 20.0, 201)
+    x = np.where(t > 10.0, 0.3 * np.sin(8.0 * (t - 10.0)) * np.minimum(1.0, 20.0 - t), 0.0)
+    path = parse_path_csv("t,x,y,z\n" + "\n".join(f"{a:.3f},{b:.6f},0,1" for a, b in
+                                                    zip(t, x, strict=True)))
+    with pytest.raises(InputError, match="deg of tilt") as e:  # 0.3 x 64 m/s^2 at 8 rad/s
+        check_feasible(path, preset("physical"), 40.0)
+    assert "sample interval" not in str(e.value)
 
 
 @pytest.mark.parametrize("name", [n for n in PATH_NAMES if n != "paper"])  # paper: a formula

@@ -143,13 +143,27 @@ def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
     if tilt[i] > vehicle.tilt_max_deg:
         raise InputError(f"path {path.label!r} asks for {tilt[i]:.1f} deg of tilt at t = "
                          f"{ts[i]:.2f} s; vehicle {vehicle.name!r} allows "
-                         f"{vehicle.tilt_max_deg:g} deg (tilt_max_deg)")
+                         f"{vehicle.tilt_max_deg:g} deg (tilt_max_deg){_rest_hint(path, ts[i])}")
     j = int(np.argmax(thrust))
     limit = THRUST_USE * vehicle.max_thrust_n
     if thrust[j] > limit:
         raise InputError(f"path {path.label!r} asks for {thrust[j]:.2f} N of thrust at t = "
                          f"{ts[j]:.2f} s; vehicle {vehicle.name!r} gives {limit:.2f} N "
-                         f"({100 * THRUST_USE:g} % of its rotors' maximum)")
+                         f"({100 * THRUST_USE:g} % of its rotors' maximum)"
+                         f"{_rest_hint(path, ts[j])}")
+
+
+def _rest_hint(path: PathSpec, t: float) -> str:
+    """The reason when a CSV path's demand falls in its first or last sample interval: the
+    spline is at rest there, so a file that starts or ends moving must stop in one step."""
+    if not isinstance(path, CsvPath):
+        return ""
+    first, last = path.rest_pieces_s
+    for (a, b), row in ((first, "first"), (last, "last")):
+        if a - 0.01 <= t <= b + 0.01:
+            return (f"; that is the file's {row} sample interval, where the path is at rest "
+                    f"(docs/paths.md): start and end the file at rest")
+    return ""
 
 
 __all__ = ["PATH_NAMES", "REF_YAW", "CirclePath", "CsvPath", "Figure8Path", "HoverPath",

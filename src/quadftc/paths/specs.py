@@ -276,6 +276,14 @@ class CsvPath:
     def label(self) -> str:
         return f"csv {self.name}"
 
+    @property
+    def rest_pieces_s(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Flight times [s] of the file's first and last sample intervals, where the spline
+        comes from rest and goes to rest."""
+        t = [row[0] - self.samples[0][0] for row in self.samples]
+        t0 = 0.0 if self.samples[0][3] <= 0.05 else self.climb_s
+        return (t0, t0 + t[1]), (t0 + t[-2], t0 + t[-1])
+
     def table(self, duration: float) -> np.ndarray:
         return _csv_table(self, duration)
 
