@@ -105,7 +105,8 @@ def test_a_loop_without_integrator_never_starts_the_vertical_one():
     assert vertical_integrator_start(replace(SpinConfig(), ki=0.0)) == np.inf
 
 
-def _offset(name: str, disturb: str, ki: float | None = None) -> tuple[float, float]:
+def _offset(name: str, disturb: str, ki: float | None = None,
+            vertical_scale: float | None = None) -> tuple[float, float]:
     """Mean position error [m] 5-8 s and 12-15 s after a loss at 12 s in a hover, with a
     constant force the controller's model lacks: the plant's thrust 10 % low (vertical) or a
     3 m/s mean wind (horizontal, along x)."""
@@ -114,6 +115,8 @@ def _offset(name: str, disturb: str, ki: float | None = None) -> tuple[float, fl
                                duration=27.0, log_every=1, faults=Fault(1, 12.0))
     if ki is not None:
         scn = scn.with_(spin=replace(scn.spin, ki=ki))
+    if vertical_scale is not None:
+        scn = scn.with_(spin=replace(scn.spin, vertical_scale=vertical_scale))
     if disturb == "thrust":
         scn = scn.with_(plant=replace(v, thrust_coefficient=0.9 * v.thrust_coefficient))
         axis = "z"
@@ -136,7 +139,9 @@ def test_the_integrator_removes_a_constant_force_in_spinning_flight(name, distur
     (0.98 m/s^2 / kp; measured with the integrator confined to 0.1 m, before 2026-12-21) and
     a 3 m/s wind 0.16 m on the x450. Measured with the rule: at most 0.027 m 5-8 s after the
     loss (the wind's at most 0.0045 m), at most 0.0013 m 12-15 s after; with the old ki =
-    0.8, 0.04-0.19 and 0.014-0.099 m."""
+    0.8, 0.04-0.19 and 0.014-0.099 m. With the stiffer vertical loop (SpinConfig.
+    vertical_scale 2, 2026-12-24) the thrust's at most 0.0015 m 5-8 s after, the wind's
+    0.0048 m (`physical`'s 0.0012 -> 0.0041 m)."""
     early, late = _offset(name, disturb)
     # The horizontal integrators run from the switch: made to wait like the vertical one,
     # the wind's offset 5-8 s after was 0.010-0.018 m.
@@ -144,11 +149,19 @@ def test_the_integrator_removes_a_constant_force_in_spinning_flight(name, distur
     assert late < 0.005
 
 
-def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds():
-    """The same flight with ki = 0.8 (roots -0.15, -2.2 +- 0.9j): the offset decays in 7 s, so
-    the bound above is the rule's doing and not the loop's proportional part."""
-    early, late = _offset("physical", "thrust", ki=0.8)
-    assert early > 0.1 and late > 0.02
+@pytest.mark.parametrize("vertical_scale", [1.0, 2.0])
+def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds(vertical_scale):
+    """The same flight with ki = 0.8 (roots -0.15, -2.2 +- 0.9j, with one loop for all three
+    axes): the offset decays in 7 s, so the bound above is the rule's doing and not the
+    loop's proportional part. The stiffer vertical loop (vertical_scale 2: ki x 8, kp x 4)
+    makes the old ki's offset smaller and shorter, but not the rule's."""
+    early, late = _offset("physical", "thrust", ki=0.8, vertical_scale=vertical_scale)
+    rule_early, rule_late = _offset("physical", "thrust", vertical_scale=vertical_scale)
+    if vertical_scale == 1.0:
+        assert early > 0.1 and late > 0.02
+    # Measured: 0.182 / 0.088 m against 0.022 / 0.000 (one loop); 0.045 / 0.009 against
+    # 0.0002 / 0.000 (vertical_scale 2).
+    assert early > rule_early + 0.02 and late > rule_late + 0.005
 
 
 def test_a_users_slower_loop_keeps_the_integrators_authority():

@@ -4,6 +4,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as hst
 from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, STRETCHED
 
 from quadftc import (
@@ -19,12 +21,18 @@ from quadftc.control.gains import mssc_gains
 from quadftc.control.spinning import (
     GAIN_CAP,
     MIN_VERTICAL,
+    S_BLOCKS,
+    S_VCOS,
+    S_VSCALE,
     _unactuated,
     gain_table,
     recovery_plan,
     reduced_model,
     relaxed_hover,
     uncontrollable_spin,
+    vertical_force,
+    vertical_scale_at,
+    vertical_scale_cosines,
 )
 from quadftc.plant.model import (
     NX,
@@ -267,6 +275,58 @@ def test_partial_loss_reweights_instead_of_switching_rotors_off(lost):
     assert not m["crashed"] and m["max_error_post_fault_m"] < 0.3
 
 
+@pytest.mark.parametrize("motor", [1, 2, 3, 4])
+@pytest.mark.parametrize("detector", ["paper", "rate"])
+def test_stiffer_vertical_loop_meets_the_height_and_peak_targets(motor, detector):
+    """Issue 8's `physical` targets after a loss at 22 s: height lost <= 0.05 m, peak error
+    <= 0.3 m. The report's setting (noise, the paper's detector at 23-25 ms) and the rate
+    detector's (1 ms). Measured 2026-12-24: with vertical_scale 2 height 0.040-0.042 /
+    0.027 m, peak 0.256-0.281 / 0.175-0.185 m; with 1 height 0.050-0.052 / 0.0505-0.0509 m
+    (the drop of the first 0.15 s, 0.02 m, then a slow catch)."""
+    from quadftc._schema import replace
+
+    if detector == "paper":
+        scn = PHYSICAL_STUDY
+    else:
+        scn = envelope_scenarios(PHYSICAL, PATH_NAMES["paper"], [0.0], [22.0], [motor])[0]
+    scn = scn.with_(faults=Fault(motor, 22.0), duration=26.0, log_every=0)
+    stiff = simulate(scn).metrics
+    one = simulate(scn.with_(spin=replace(scn.spin, vertical_scale=1.0))).metrics
+    assert not stiff["crashed"] and not one["crashed"]
+    assert stiff["altitude_loss_m"] <= (0.045 if detector == "paper" else 0.03)
+    assert stiff["max_error_post_fault_m"] <= 0.29
+    assert one["altitude_loss_m"] - stiff["altitude_loss_m"] > 0.008
+
+
+def test_vertical_scale_is_full_near_upright_and_fades_by_tilt_max():
+    sc = np.zeros(S_BLOCKS)
+    v = PHYSICAL.with_(tilt_max_deg=40.0)
+    sc[S_VSCALE] = 2.0
+    sc[S_VCOS], sc[S_VCOS + 1] = vertical_scale_cosines(v)
+    assert sc[S_VCOS] == pytest.approx(np.cos(np.radians(20.0)))
+    assert sc[S_VCOS + 1] == pytest.approx(np.cos(np.radians(40.0)))
+    for deg, want in ((0.0, 2.0), (19.9, 2.0), (40.0, 1.0), (70.0, 1.0), (180.0, 1.0)):
+        assert vertical_scale_at(sc, np.cos(np.radians(deg))) == pytest.approx(want), deg
+    mid = 0.5 * (sc[S_VCOS] + sc[S_VCOS + 1])  # linear in the cosine between
+    assert vertical_scale_at(sc, mid) == pytest.approx(1.5)
+    sc[S_VSCALE] = 1.0
+    assert vertical_scale_at(sc, 1.0) == 1.0
+
+
+@given(fz=hst.floats(0.1, 50.0), dfz=hst.floats(-20.0, 20.0), t_use=hst.floats(0.1, 80.0),
+       horiz=hst.floats(0.0, 80.0))
+def test_vertical_force_takes_only_the_room_the_horizontal_leaves(fz, dfz, t_use, horiz):
+    got = vertical_force(fz, dfz, t_use, horiz)
+    room = np.sqrt(max(t_use * t_use - horiz * horiz, 0.0))
+    if dfz <= 0.0:
+        assert got == fz + dfz  # less thrust is always given
+    else:
+        assert fz <= got <= fz + dfz  # never below the common loop's, never past the stiff one
+        assert got == fz or got <= room * (1.0 + 1e-12)  # an increase only within the room
+        if room >= fz + dfz:
+            assert got == fz + dfz
+
+
 def test_gyro_range_clips_sensed_rates():
     from quadftc.plant.model import E_R
     from quadftc.plant.sensors import SensorConfig, measure
@@ -284,12 +344,14 @@ def test_gyro_range_clips_sensed_rates():
 def test_recovery_boost_trades_peak_error_for_height(motor):
     """The spin-up thrust boost (SpinConfig.boost: at least that fraction of the rotors' top
     thrust while |(p, q)| > boost_rate in the first boost_time) after a loss at 22 s in the
-    report's setting: height lost 0.051-0.053 m with it, 0.082-0.088 m without; peak error
-    0.295-0.315 m with it, 0.263-0.279 m without (all four motors, measured 2026-12-15,
-    ninth session; 0.30-0.32 m with it before the adaptive band of section 2)."""
+    report's setting, with one loop for all three axes (vertical_scale 1): height lost
+    0.051-0.053 m with it, 0.082-0.088 m without; peak error 0.295-0.315 m with it,
+    0.263-0.279 m without (all four motors, measured 2026-12-15, ninth session; 0.30-0.32 m
+    with it before the adaptive band of section 2)."""
     from quadftc._schema import replace
 
     scn = PHYSICAL_STUDY.with_(faults=Fault(motor, 22.0), duration=26.0, log_every=0)
+    scn = scn.with_(spin=replace(scn.spin, vertical_scale=1.0))
     on = simulate(scn).metrics
     off = simulate(scn.with_(spin=replace(scn.spin, boost=0.0))).metrics
     assert not on["crashed"] and not off["crashed"]
@@ -360,7 +422,9 @@ def test_commanded_thrust_tilt_is_limited_at_tilt_max(tilt):
     assert far == pytest.approx(at, rel=1e-9)
     assert np.abs(half - at).max() > 1.0  # rad/s: below the limit the error still counts
     # The limit is a share of the vertical force: with more climb asked (fz up 10 %), the
-    # same 10 m error tilts as far and thrusts 10 % more.
+    # same 10 m error tilts as far and thrusts 10 % more (one loop for all three axes, so
+    # that ez asks kp ez).
+    cfg = dataclasses.replace(cfg, vertical_scale=1.0)
     up = _spin_command(PHYSICAL, cfg, 1, 10.0, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     at_up = _spin_command(PHYSICAL, cfg, 1, 1.1 * e_star, ez=0.1 * PHYSICAL.gravity_m_s2 / cfg.kp)
     assert up == pytest.approx(at_up, rel=1e-9)

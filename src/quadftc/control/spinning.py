@@ -443,6 +443,9 @@ Weight = Annotated[float, bounds(0.0, 1e8)]
 
 
 POS_KP, POS_KD = 6.0, 4.5  # the position PID's default kp [1/s^2] and kd [1/s]
+# The vertical loop's roots over the horizontal's: PX4's vertical over horizontal velocity
+# gain, MPC_Z_VEL_P / MPC_XY_VEL_P = 0.2 / 0.09 = 2.2, rounded down (docs/spinning-flight.md 3)
+VERTICAL_SCALE = 2.0
 
 
 def double_root_ki(kp: float, kd: float) -> float:
@@ -503,6 +506,11 @@ class SpinConfig:
     opposite rotor for less than no thrust, the pair's own one-input design takes over, in
     full only past the adaptive band's largest r* (inertia_error; `pair_only_spin`). It
     tracks better on most vehicles and loses a few more (docs/spinning-flight.md, 3).
+    vertical_scale: the vertical position loop's roots are this many times the horizontal
+    loop's (kp, kd, ki times its square, itself and its cube), where the rotors have room
+    for the extra vertical force after the horizontal demand and the thrust axis is within
+    half the vehicle's tilt_max_deg of the vertical; fading to 1 at tilt_max_deg (the
+    force a tilted axis adds leaks sideways). 1: one loop for all three axes.
     """
 
     q_rate: Weight = 1.1
@@ -522,6 +530,7 @@ class SpinConfig:
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.6
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
     pair_only: bool = False
+    vertical_scale: Annotated[float, bounds(1.0, 10.0)] = VERTICAL_SCALE
 
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
@@ -540,6 +549,33 @@ class SpinConfig:
     def integral_gain(self) -> float:
         """The position loop's ki [1/s^3] as flown: ki, or default_ki(kp, kd) if None."""
         return default_ki(self.kp, self.kd) if self.ki is None else self.ki
+
+
+def vertical_scale_cosines(v: Vehicle) -> tuple[float, float]:
+    """cos of the thrust axis's tilt below which SpinConfig.vertical_scale is full (half the
+    vehicle's tilt_max_deg) and of the tilt from which it is 1 (tilt_max_deg)."""
+    full, none = np.radians(0.5 * v.tilt_max_deg), np.radians(v.tilt_max_deg)
+    return float(np.cos(full)), float(np.cos(none))
+
+
+@jit_inline
+def vertical_scale_at(sc, n_up):
+    """The vertical loop's root scale for the thrust axis's vertical component n_up: full
+    within half tilt_max_deg, 1 from tilt_max_deg, linear in the cosine between."""
+    c_full, c_none = sc[S_VCOS], sc[S_VCOS + 1]
+    w = min(1.0, max(0.0, (n_up - c_none) / (c_full - c_none)))
+    return 1.0 + (sc[S_VSCALE] - 1.0) * w
+
+
+@jit_inline
+def vertical_force(fz, dfz, t_use, horiz):
+    """The vertical force [N] with the stiffer vertical loop's extra dfz [N] on the common
+    loop's fz [N]: a decrease in full, an increase only within the room sqrt(t_use^2 -
+    horiz^2) that the horizontal demand horiz [N] leaves of the usable thrust t_use [N]
+    (never below fz)."""
+    if dfz > 0.0:
+        return max(fz, min(fz + dfz, np.sqrt(max(t_use * t_use - horiz * horiz, 0.0))))
+    return fz + dfz
 
 
 def loop_rate(kp: float, kd: float, ki: float) -> float:
@@ -1283,7 +1319,9 @@ S_INT_Z = 10  # time since the switch [s] from which the vertical integrator run
 S_INT_MAX = 11  # the integrator state's clamp [m s] (INT_AUTHORITY / ki)
 S_TRAP = 12  # per lost rotor: the body rate [rad/s] at the switch past which the raised
 # tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
-S_BLOCKS = S_TRAP + N_ROTORS
+S_VSCALE = S_TRAP + N_ROTORS  # vertical_scale
+S_VCOS = S_VSCALE + 1  # cosines of the axis tilts where the vertical scale is full, and 1
+S_BLOCKS = S_VCOS + 2
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
@@ -1330,6 +1368,8 @@ def _design(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_BOOST_MAX], out[S_THRUST_USE] = cfg.boost_max_g, cfg.thrust_use
     out[S_INERTIA_ERR] = cfg.inertia_error
     out[S_INT_Z] = vertical_integrator_start(cfg)
+    out[S_VSCALE] = cfg.vertical_scale
+    out[S_VCOS], out[S_VCOS + 1] = vertical_scale_cosines(model)
     ki = cfg.integral_gain
     out[S_INT_MAX] = INT_AUTHORITY / ki if ki > 0.0 else 0.0
     for lost in range(1, N_ROTORS + 1):
@@ -1527,28 +1567,6 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     st[SS_AGE] = 0.0 if first else st[SS_AGE] + dt  # time since the switch [s]
     matrices_of(att, R, W)  # Eq. (12)-(13)
 
-    # Earth-frame position PID -> desired thrust vector f = m (a_des + g e_z).
-    kp, kd, ki = sc[S_KP], sc[S_KD], sc[S_KI]
-    pos = (y[E_X], y[E_Y], y[E_Z])
-    vel = to_earth(R, y[E_U], y[E_V], y[E_W])
-    fx, fy, fz = 0.0, 0.0, 0.0
-    for i in range(3):
-        # The path's own velocity and acceleration (quadftc.paths), as the MSSC takes them.
-        pd, pd_dot, pd_ddot = ref[REF_POS + i], ref[REF_VEL + i], ref[REF_ACC + i]
-        e = pd - pos[i]
-        # Conditional integration: not past the band (the transient), nor vertically while
-        # the boost's climb (the controller's own doing) lasts.
-        if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
-            st[SS_INT + i] = min(sc[S_INT_MAX], max(-sc[S_INT_MAX], st[SS_INT + i] + dt * e))
-        a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
-        if i == 0:
-            fx = m * a
-        elif i == 1:
-            fy = m * a
-        else:
-            fz = m * (a + g)
-    fz = max(fz, MIN_THRUST_FRACTION * mg)
-
     # The design frozen at the sensed spin rate (linear interpolation in the table); the
     # raised tables (rate_weight) if the switch found the body rate past their latch.
     if first:
@@ -1565,6 +1583,37 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     dist = (_interp(sc, row0, row1, wgt, G_DIST), _interp(sc, row0, row1, wgt, G_DIST + 1),
             _interp(sc, row0, row1, wgt, G_DIST + 2), _interp(sc, row0, row1, wgt, G_DIST + 3))
 
+    nx = _interp(sc, row0, row1, wgt, G_AXIS)
+    ny = _interp(sc, row0, row1, wgt, G_AXIS + 1)
+    nz = _interp(sc, row0, row1, wgt, G_AXIS + 2)
+    n_up = R[2, 0] * nx + R[2, 1] * ny + R[2, 2] * nz  # the primary axis's vertical part
+    zs = vertical_scale_at(sc, n_up)
+
+    # Earth-frame position PID -> desired thrust vector f = m (a_des + g e_z).
+    kp, kd, ki = sc[S_KP], sc[S_KD], sc[S_KI]
+    pos = (y[E_X], y[E_Y], y[E_Z])
+    vel = to_earth(R, y[E_U], y[E_V], y[E_W])
+    fx, fy, fz, dfz = 0.0, 0.0, 0.0, 0.0
+    for i in range(3):
+        # The path's own velocity and acceleration (quadftc.paths), as the MSSC takes them.
+        pd, pd_dot, pd_ddot = ref[REF_POS + i], ref[REF_VEL + i], ref[REF_ACC + i]
+        e = pd - pos[i]
+        # Conditional integration: not past the band (the transient), nor vertically while
+        # the boost's climb (the controller's own doing) lasts.
+        if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
+            st[SS_INT + i] = min(sc[S_INT_MAX], max(-sc[S_INT_MAX], st[SS_INT + i] + dt * e))
+        a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
+        if i == 0:
+            fx = m * a
+        elif i == 1:
+            fy = m * a
+        else:
+            fz = m * (a + g)
+            # The stiffer vertical loop's extra force (SpinConfig.vertical_scale: roots zs
+            # times the horizontal's), within the room the horizontal demand leaves (below).
+            dfz = m * ((zs * zs - 1.0) * kp * e + (zs - 1.0) * kd * (pd_dot - vel[i])
+                       + (zs * zs * zs - 1.0) * ki * st[SS_INT + i])
+
     # Vertical first, as PX4's position control: the force may use thrust_use of the largest
     # collective the design's distribution allows (every working rotor within its top
     # thrust); the horizontal force gets what fz leaves, within tilt_max of the vertical.
@@ -1576,6 +1625,7 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             t_top = min(t_top, vp[V_B + i] * omax * omax / di)
     t_use = sc[S_THRUST_USE] * t_top
     horiz = np.sqrt(fx * fx + fy * fy)
+    fz = max(vertical_force(fz, dfz, t_use, horiz), MIN_THRUST_FRACTION * mg)
     lim = min(sc[S_TAN_TILT] * fz, np.sqrt(max(t_use * t_use - fz * fz, 0.0)))
     if horiz > lim:
         scale = lim / horiz
@@ -1584,9 +1634,6 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     fn = np.sqrt(fx * fx + fy * fy + fz * fz)
     # The desired thrust direction seen in the body, h = R^T n_des.
     hx, hy, hz = to_body(R, fx / fn, fy / fn, fz / fn)
-    nx = _interp(sc, row0, row1, wgt, G_AXIS)
-    ny = _interp(sc, row0, row1, wgt, G_AXIS + 1)
-    nz = _interp(sc, row0, row1, wgt, G_AXIS + 2)
     # Reduced attitude error across the primary axis, scaled to the angle between h and n
     # (so that a vehicle upside down is far from its goal, not close to it).
     e1 = (hx * _interp(sc, row0, row1, wgt, G_T1) + hy * _interp(sc, row0, row1, wgt, G_T1 + 1)
@@ -1599,7 +1646,6 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         e1 *= angle / across
         e2 *= angle / across
     # Collective thrust: keep the vertical component with the primary axis's present tilt.
-    n_up = R[2, 0] * nx + R[2, 1] * ny + R[2, 2] * nz
     thrust = fz / max(n_up, MIN_VERTICAL)
 
     # Thrust differences now (from the rotor-speed estimate), in units of m g.
