@@ -198,3 +198,54 @@ def test_labels_errors_name_file_line_and_value(tmp_path, text, needle):
     with pytest.raises(InputError) as e:
         read_labels(f)
     assert needle in str(e.value) and "lab.csv" in str(e.value)
+
+
+def test_a_labels_file_may_score_some_of_a_folders_logs(tmp_path):
+    """Before 2026-12-24 a labels file naming only some of the folder's logs raised a
+    KeyError (a traceback) in the summary. The scores now come from the labelled logs only,
+    and REPLAY.md has one row per log."""
+    import json
+
+    logs = tmp_path / "logs"
+    for name, fault in (("lost", Fault(2, 12.0, type="off")), ("other", Fault(3, 12.0))):
+        write_px4_csv(simulate(_flight(fault)), X450, logs, name)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("log,fault_time_s,motor\nlost,12.0,2\n")
+    out = tmp_path / "out"
+    assert main(["replay", str(logs), "--labels", str(labels), "--out", str(out),
+                 "--no-figures"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["logs"] == 2 and s["labelled_logs"] == 1 and s["isolation_rate"] == 1.0
+    m = json.loads((out / "lost" / "metrics.json").read_text())
+    assert s["detection_delay_s"]["max"] == pytest.approx(m["detection_delay_s"])
+    other = json.loads((out / "other" / "metrics.json").read_text())
+    assert "fault_time_s" not in other and other["false_alarm"] is None
+    md = (out / "REPLAY.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| `lost`"))
+    assert f"{1e3 * m['detection_delay_s']:.1f} | isolated" in row
+    assert f"{m['detection_time_s']:.3f}" in row
+    assert "| `other` |" in md and "no label" in md
+    assert "Labelled 1 of 2" in md
+
+
+def test_an_unlabelled_folder_gets_a_replay_md_without_scores(tmp_path):
+    write_px4_csv(simulate(_flight(Fault(1, 12.0, type="off"))), X450, tmp_path / "f", "f")
+    out = tmp_path / "out"
+    assert main(["replay", str(tmp_path / "f"), "--out", str(out), "--no-figures"]) == 0
+    md = (out / "REPLAY.md").read_text()
+    assert "| Log | Airborne [s] | Alarm [s] | Motor | Effectiveness 1-4 |" in md
+    assert "Verdict" not in md and "Labelled" not in md  # no labels, no score
+    assert "Detected in 1 of 1 logs" in md
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+def test_one_ulog_file_gets_a_replay_md(tmp_path):
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    name = "TestCase_1_2000000000"
+    out = tmp_path / "out"
+    assert main(["replay", str(SHARED / name / f"{name}.ulg"), "--out", str(out),
+                 "--no-figures"]) == 0
+    import json
+    m = json.loads((out / "metrics.json").read_text())
+    md = (out / "REPLAY.md").read_text()
+    assert f"| `{name}.ulg` | {m['airborne_s']:.1f} | {m['detection_time_s']:.3f} | 1 |" in md

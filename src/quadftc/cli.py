@@ -577,14 +577,18 @@ def _cmd_replay(a: argparse.Namespace) -> int:
 
     def write(stage: Path) -> list[dict]:
         if not folder:
-            return [write_one(stage, *results[0])]
+            rows = [write_one(stage, *results[0])]
+            (stage / "REPLAY.md").write_text(rep.markdown(rows, None, vehicle.name, a.detector))
+            return rows
         rows = []
         for name, r, label in results:
             sub = stage / Path(name).stem
             sub.mkdir()
             rows.append(write_one(sub, name, r, label))
         rep.write_table(rows, stage / "table.csv")
-        (stage / "summary.json").write_text(_dump(rep.summary(rows, bool(labels))))
+        summ = rep.summary(rows, bool(labels))
+        (stage / "summary.json").write_text(_dump(summ))
+        (stage / "REPLAY.md").write_text(rep.markdown(rows, summ, vehicle.name, a.detector))
         return rows
 
     rows = _write_staged(out, write)

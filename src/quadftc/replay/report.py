@@ -154,15 +154,19 @@ def figures(rp: Replay, out: Path, title: str, label: Label | None) -> None:
 
 
 def summary(rows: list[dict], labelled: bool) -> dict:
-    """Delays, isolation and false alarms per flight hour over a folder's replays."""
+    """Delays, isolation and false alarms per flight hour over a folder's replays; the scores
+    over the labelled logs only (a labels file may name some of the folder's logs)."""
     hours = sum(r["airborne_s"] for r in rows) / 3600.0
     s: dict = {"logs": len(rows), "detected": sum(bool(r["detected"]) for r in rows),
                "airborne_h": hours}
     if labelled:
-        d = [r["detection_delay_s"] for r in rows if r["detection_delay_s"] is not None]
-        fa = sum(bool(r["false_alarm"]) for r in rows)
-        iso = [r["isolation_correct"] for r in rows if r["isolation_correct"] is not None]
+        scored = [r for r in rows if r.get("fault_time_s") is not None]
+        hours = sum(r["airborne_s"] for r in scored) / 3600.0
+        d = [r["detection_delay_s"] for r in scored if r["detection_delay_s"] is not None]
+        fa = sum(bool(r["false_alarm"]) for r in scored)
+        iso = [r["isolation_correct"] for r in scored if r["isolation_correct"] is not None]
         s.update({
+            "labelled_logs": len(scored),
             "false_alarms": fa,
             "false_alarms_per_flight_hour": (fa / hours) if hours > 0 else None,
             "detection_delay_s": ({"p50": float(np.percentile(d, 50)),
@@ -171,6 +175,57 @@ def summary(rows: list[dict], labelled: bool) -> dict:
             "isolation_rate": (sum(iso) / len(iso)) if iso else None,
         })
     return s
+
+
+def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -> str:
+    """REPLAY.md: one line per log (alarm, motor, effectiveness; the score with labels) and,
+    for a folder, the summary's delays, isolation and false alarms per flight hour."""
+    def num(x, fmt: str) -> str:
+        return "-" if x is None else format(x, fmt)
+
+    labelled = any(r.get("fault_time_s") is not None for r in rows)
+    out = [f"# Replay: {len(rows)} log(s), {detector} detector, vehicle `{vehicle}`", "",
+           "The logs were run through the simulation's observer, residuals and detector "
+           "(docs/replay.md). The alarm time is in seconds since the ULog header's "
+           "start_timestamp. The effectiveness is 1 minus the estimated lost fraction, "
+           "averaged 50-150 ms after the alarm (without an alarm: at the end of the airborne "
+           "part).", ""]
+    head = "| Log | Airborne [s] | Alarm [s] | Motor |"
+    rule = "|---|---|---|---|"
+    if labelled:
+        head += " Fault [s], motor | Delay [ms] | Verdict |"
+        rule += "---|---|---|"
+    out += [head + " Effectiveness 1-4 |", rule + "---|"]
+    for r in rows:
+        cells = [f"`{r['log']}`", num(r["airborne_s"], ".1f"),
+                 num(r["detection_time_s"], ".3f") if r["detected"] else "no alarm",
+                 num(r["isolated_motor"], "d")]
+        if labelled:
+            if r.get("fault_time_s") is None:
+                cells += ["-", "-", "no label"]
+            else:
+                delay = r["detection_delay_s"]
+                verdict = ("false alarm" if r["false_alarm"] else "missed" if delay is None
+                           else "isolated" if r["isolation_correct"] else "wrong motor")
+                cells += [f"{r['fault_time_s']:.3f}, {r['fault_motor']}",
+                          num(None if delay is None else 1e3 * delay, ".1f"), verdict]
+        cells.append(" / ".join(num(e, ".2f") for e in r["estimated_effectiveness"]))
+        out.append("| " + " | ".join(cells) + " |")
+    if summ is not None:
+        out += ["", f"Detected in {summ['detected']} of {summ['logs']} logs, "
+                f"{summ['airborne_h'] * 60:.1f} airborne minutes."]
+        if "false_alarms" in summ:
+            d = summ["detection_delay_s"]
+            delays = ("no fault detected after its label" if d is None else
+                      f"delay after the fault p50 / p95 / max {1e3 * d['p50']:.1f} / "
+                      f"{1e3 * d['p95']:.1f} / {1e3 * d['max']:.1f} ms")
+            iso = summ["isolation_rate"]
+            iso_text = "-" if iso is None else f"{100 * iso:.0f} %"
+            fa_h = summ["false_alarms_per_flight_hour"]
+            out.append(f"Labelled {summ['labelled_logs']} of {summ['logs']}: {delays}; isolation "
+                       f"{iso_text}; {summ['false_alarms']} false alarm(s) ({num(fa_h, '.2f')} "
+                       "per labelled flight hour).")
+    return "\n".join(out) + "\n"
 
 
 def write_table(rows: list[dict], file: Path) -> None:
