@@ -249,3 +249,21 @@ def test_one_ulog_file_gets_a_replay_md(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     md = (out / "REPLAY.md").read_text()
     assert f"| `{name}.ulg` | {m['airborne_s']:.1f} | {m['detection_time_s']:.3f} | 1 |" in md
+
+
+def test_false_alarms_per_hour_count_the_labelled_flights_hours(tmp_path):
+    import json
+
+    logs = tmp_path / "logs"
+    for name in ("early", "unlabelled"):
+        write_px4_csv(simulate(_flight(Fault(1, 12.0, type="off"))), X450, logs, name)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("log,fault_time_s,motor\nearly,12.5,1\n")  # the alarm comes before it
+    out = tmp_path / "out"
+    assert main(["replay", str(logs), "--labels", str(labels), "--out", str(out),
+                 "--no-figures"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    m = json.loads((out / "early" / "metrics.json").read_text())
+    assert m["false_alarm"] is True and s["false_alarms"] == 1
+    assert s["false_alarms_per_flight_hour"] == pytest.approx(3600.0 / m["airborne_s"])
+    assert "false alarm |" in (out / "REPLAY.md").read_text()
