@@ -75,13 +75,15 @@ def test_metrics_of_a_false_alarm_a_miss_and_an_unlabelled_log():
 
 def test_folder_summary_of_hand_made_rows():
     rows = [dict(detected=True, false_alarm=False, detection_delay_s=d, isolation_correct=ok,
-                 airborne_s=900.0) for d, ok in ((0.01, True), (0.02, True), (0.05, False))]
+                 airborne_s=900.0, fault_time_s=0.5)
+            for d, ok in ((0.01, True), (0.02, True), (0.05, False))]
     rows.append(dict(detected=True, false_alarm=True, detection_delay_s=None,
-                     isolation_correct=None, airborne_s=900.0))
+                     isolation_correct=None, airborne_s=900.0, fault_time_s=0.5))
     rows.append(dict(detected=False, false_alarm=False, detection_delay_s=None,
-                     isolation_correct=None, airborne_s=0.0))
+                     isolation_correct=None, airborne_s=0.0, fault_time_s=0.5))
     s = summary(rows, labelled=True)
-    assert s == {"logs": 5, "detected": 4, "airborne_h": 1.0, "false_alarms": 1,
+    assert s == {"logs": 5, "detected": 4, "airborne_h": 1.0, "labelled_logs": 5,
+                 "false_alarms": 1,
                  "false_alarms_per_flight_hour": 1.0,
                  "detection_delay_s": {"p50": 0.02, "p95": pytest.approx(0.047),
                                        "max": 0.05},
@@ -90,7 +92,8 @@ def test_folder_summary_of_hand_made_rows():
     half = summary([dict(r, airborne_s=r["airborne_s"] / 2) for r in rows], labelled=True)
     assert half["airborne_h"] == 0.5 and half["false_alarms_per_flight_hour"] == 2.0
     none = summary([dict(detected=False, false_alarm=False, detection_delay_s=None,
-                         isolation_correct=None, airborne_s=0.0)], labelled=True)
+                         isolation_correct=None, airborne_s=0.0, fault_time_s=0.5)],
+                   labelled=True)
     assert none["false_alarms_per_flight_hour"] is None
     assert none["detection_delay_s"] is None and none["isolation_rate"] is None
 
