@@ -149,18 +149,21 @@ def test_the_integrator_removes_a_constant_force_in_spinning_flight(name, distur
     assert late < 0.005
 
 
-@pytest.mark.parametrize("vertical_scale", [1.0, 2.0])
-def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds(vertical_scale):
+def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds():
     """The same flight with ki = 0.8 (roots -0.15, -2.2 +- 0.9j, with one loop for all three
     axes): the offset decays in 7 s, so the bound above is the rule's doing and not the
-    loop's proportional part. The stiffer vertical loop (vertical_scale 2: ki x 8, kp x 4)
-    makes the old ki's offset smaller and shorter, but not the rule's."""
-    early, late = _offset("physical", "thrust", ki=0.8, vertical_scale=vertical_scale)
-    rule_early, rule_late = _offset("physical", "thrust", vertical_scale=vertical_scale)
-    if vertical_scale == 1.0:
-        assert early > 0.1 and late > 0.02
-    # Measured: 0.182 / 0.088 m against 0.022 / 0.000 (one loop); 0.045 / 0.009 against
-    # 0.0002 / 0.000 (vertical_scale 2).
+    loop's proportional part. Measured: 0.182 / 0.088 m against the rule's 0.022 / 0.000."""
+    early, late = _offset("physical", "thrust", ki=0.8, vertical_scale=1.0)
+    rule_early, rule_late = _offset("physical", "thrust", vertical_scale=1.0)
+    assert early > 0.1 and late > 0.02
+    assert early > rule_early + 0.02 and late > rule_late + 0.005
+
+
+def test_the_old_integral_gain_leaves_an_offset_under_the_stiffer_vertical_loop_too():
+    """vertical_scale 2 (ki x 8, kp x 4 vertically) makes the old ki's offset smaller and
+    shorter, but still above the rule's. Measured: 0.045 / 0.009 m against 0.0002 / 0.000."""
+    early, late = _offset("physical", "thrust", ki=0.8, vertical_scale=2.0)
+    rule_early, rule_late = _offset("physical", "thrust", vertical_scale=2.0)
     assert early > rule_early + 0.02 and late > rule_late + 0.005
 
 

@@ -318,13 +318,36 @@ def test_vertical_scale_is_full_near_upright_and_fades_by_tilt_max():
 def test_vertical_force_takes_only_the_room_the_horizontal_leaves(fz, dfz, t_use, horiz):
     got = vertical_force(fz, dfz, t_use, horiz)
     room = np.sqrt(max(t_use * t_use - horiz * horiz, 0.0))
-    if dfz <= 0.0:
-        assert got == fz + dfz  # less thrust is always given
-    else:
-        assert fz <= got <= fz + dfz  # never below the common loop's, never past the stiff one
-        assert got == fz or got <= room * (1.0 + 1e-12)  # an increase only within the room
-        if room >= fz + dfz:
-            assert got == fz + dfz
+    assert dfz > 0.0 or got == fz + dfz  # less thrust is always given
+    # An increase: never below the common loop's force, never past the stiff one, beyond fz
+    # only within the room, and in full where the room holds it.
+    assert dfz <= 0.0 or fz <= got <= fz + dfz
+    assert dfz <= 0.0 or got == fz or got <= room * (1.0 + 1e-12)
+    assert dfz <= 0.0 or room < fz + dfz or got == fz + dfz
+
+
+def test_vertical_force_in_numbers():
+    assert vertical_force(10.0, 5.0, 20.0, 0.0) == 15.0  # room 20: in full
+    assert vertical_force(10.0, 5.0, 13.0, 5.0) == 12.0  # room sqrt(169 - 25) = 12
+    assert vertical_force(10.0, 5.0, 10.0, 6.0) == 10.0  # room 8 < fz: the common loop's
+    assert vertical_force(10.0, -3.0, 10.0, 9.0) == 7.0  # a decrease, whatever the room
+
+
+def test_the_stiff_vertical_integral_keeps_the_integrators_authority():
+    """The vertical integral is INT_AUTHORITY at most with either scale: the common loop's
+    state is clamped at INT_AUTHORITY / ki, and the stiff loop's zs^3 times it is clipped to
+    the same. At the clamp the two scales command the same; an eighth of the way they do not
+    (with zs = 2 the stiff integral is then the full authority against an eighth)."""
+    from quadftc.control.spinning import INT_AUTHORITY
+
+    cfg = SpinConfig(tilt_max=0.03)
+    one = dataclasses.replace(cfg, vertical_scale=1.0)
+    at_clamp = INT_AUTHORITY / cfg.integral_gain
+    np.testing.assert_allclose(_spin_command(PHYSICAL, cfg, 1, 0.0, int_z=at_clamp),
+                               _spin_command(PHYSICAL, one, 1, 0.0, int_z=at_clamp), rtol=1e-12)
+    part = at_clamp / 8.0
+    stiff = _spin_command(PHYSICAL, cfg, 1, 0.0, int_z=part)
+    assert np.abs(stiff - _spin_command(PHYSICAL, one, 1, 0.0, int_z=part)).max() > 1.0
 
 
 def test_gyro_range_clips_sensed_rates():
@@ -360,12 +383,14 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
     assert off["max_error_post_fault_m"] < on["max_error_post_fault_m"]
 
 
-def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)):
+def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0),
+                  int_z=0.0):
     """Rotor commands [rad/s] on the first tick of spin_control at the relaxed hover (its
     attitude and rates), with a position error e [m] along (0.8, 0.6, 0) in the earth frame
     and ez [m] along z; the vehicle and the path both at velocity vel [m/s], the path's
-    acceleration acc [m/s^2] (earth frame)."""
-    from quadftc.control.spinning import N_SPIN_STATE, pack_spin, spin_control
+    acceleration acc [m/s^2] (earth frame); the vertical integrator's state int_z [m s]
+    (the first tick does not integrate vertically)."""
+    from quadftc.control.spinning import N_SPIN_STATE, SS_INT, pack_spin, spin_control
     from quadftc.paths.evaluate import N_REF, REF_ACC, REF_POS, REF_VEL
     from quadftc.plant.model import X_VEL
     from quadftc.plant.sensors import true_euler_state
@@ -380,8 +405,10 @@ def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0
     ref[REF_VEL:REF_VEL + 3] = vel
     ref[REF_ACC:REF_ACC + 3] = acc
     out = np.zeros(4)
+    st = np.zeros(N_SPIN_STATE)
+    st[SS_INT + 2] = int_z
     spin_control(y, attitude_trig(y), ref, lost, np.array(eq.speeds), v.pack(), pack_spin(v, cfg),
-                 np.zeros(N_SPIN_STATE), 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), out)
+                 st, 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), out)
     return out
 
 

@@ -1609,10 +1609,14 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             fy = m * a
         else:
             fz = m * (a + g)
-            # The stiffer vertical loop's extra force (SpinConfig.vertical_scale: roots zs
-            # times the horizontal's), within the room the horizontal demand leaves (below).
-            dfz = m * ((zs * zs - 1.0) * kp * e + (zs - 1.0) * kd * (pd_dot - vel[i])
-                       + (zs * zs * zs - 1.0) * ki * st[SS_INT + i])
+            if zs > 1.0:
+                # The stiffer vertical loop's extra force (SpinConfig.vertical_scale: roots
+                # zs times the horizontal's), within the room the horizontal demand leaves
+                # (below); its integral part within the same INT_AUTHORITY as the common one.
+                i_common = ki * st[SS_INT + i]
+                i_stiff = min(INT_AUTHORITY, max(-INT_AUTHORITY, zs * zs * zs * i_common))
+                dfz = m * ((zs * zs - 1.0) * kp * e + (zs - 1.0) * kd * (pd_dot - vel[i])
+                           + i_stiff - i_common)
 
     # Vertical first, as PX4's position control: the force may use thrust_use of the largest
     # collective the design's distribution allows (every working rotor within its top

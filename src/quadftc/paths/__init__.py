@@ -159,8 +159,9 @@ def _rest_hint(path: PathSpec, t: float) -> str:
     if not isinstance(path, CsvPath):
         return ""
     first, last = path.rest_pieces_s
+    step = 1.0 / CHECK_HZ  # the check's own sampling
     for (a, b), row in ((first, "first"), (last, "last")):
-        if a - 0.01 <= t <= b + 0.01:
+        if a - step <= t <= b + step:
             return (f"; that is the file's {row} sample interval, where the path is at rest "
                     f"(docs/paths.md): start and end the file at rest")
     return ""

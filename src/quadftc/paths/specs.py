@@ -238,11 +238,14 @@ class WaypointsPath:
 MAX_CSV_ROWS = 200_000
 
 
+ON_GROUND_M = 0.05  # a CSV path whose first sample is at most this high starts there
+
+
 @frozen
 class CsvPath:
     """A path from a CSV file (header t,x,y,z and optionally yaw; times increasing), through
     the samples by a quintic spline at rest at both ends. A climb of climb_s [s] from the
-    ground is put before the first sample unless that sample is on the ground (z <= 0.05 m);
+    ground is put before the first sample unless that sample is on the ground (z <= ON_GROUND_M);
     the file's times then count from the end of the climb."""
 
     type: Literal["csv"] = "csv"
@@ -277,12 +280,21 @@ class CsvPath:
         return f"csv {self.name}"
 
     @property
+    def on_ground(self) -> bool:
+        """The file's first sample is on the ground (no climb before it)."""
+        return self.samples[0][3] <= ON_GROUND_M
+
+    @property
+    def start_s(self) -> float:
+        """Flight time [s] of the file's first sample: 0 on the ground, else after the climb."""
+        return 0.0 if self.on_ground else self.climb_s
+
+    @property
     def rest_pieces_s(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """Flight times [s] of the file's first and last sample intervals, where the spline
         comes from rest and goes to rest."""
-        t = [row[0] - self.samples[0][0] for row in self.samples]
-        t0 = 0.0 if self.samples[0][3] <= 0.05 else self.climb_s
-        return (t0, t0 + t[1]), (t0 + t[-2], t0 + t[-1])
+        t = [self.start_s + row[0] - self.samples[0][0] for row in self.samples]
+        return (t[0], t[1]), (t[-2], t[-1])
 
     def table(self, duration: float) -> np.ndarray:
         return _csv_table(self, duration)
@@ -309,10 +321,9 @@ def _csv_table(path: CsvPath, duration: float) -> np.ndarray:
     for ch, pp in enumerate(per_channel):  # pp.c: (6, n), descending powers
         asc[:, ch, :6] = pp.c[::-1][:, keep].T
     start = arr[0, 1:4]
-    on_ground = start[2] <= 0.05
     blocks, breaks = [], []
-    t0 = 0.0 if on_ground else path.climb_s
-    if not on_ground:
+    t0 = path.start_s
+    if not path.on_ground:
         climb = np.zeros((1, N_CH, N_COEF))
         climb[0, 0, 0], climb[0, 1, 0] = start[0], start[1]
         climb[0, 2] = start[2] * SEPTIC_SMOOTHSTEP / path.climb_s ** np.arange(N_COEF)
