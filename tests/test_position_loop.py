@@ -48,7 +48,10 @@ def test_default_gains_give_roots_at_one_one_and_two_and_a_half():
     # (s + 1)^2 (s + 2.5) = s^3 + 4.5 s^2 + 6 s + 2.5
     assert (cfg.kp, cfg.kd, cfg.integral_gain) == (6.0, 4.5, 2.5)
     assert loop_rate(cfg.kp, cfg.kd, cfg.integral_gain) == pytest.approx(1.0, abs=1e-6)
-    assert vertical_integrator_start(cfg) == pytest.approx(cfg.boost_time + 1.0, abs=1e-6)
+    # The vertical loop's roots are vertical_scale (2) times these: its time constant 0.5 s.
+    assert vertical_integrator_start(cfg) == pytest.approx(cfg.boost_time + 0.5, abs=1e-6)
+    one = replace(cfg, vertical_scale=1.0)
+    assert vertical_integrator_start(one) == pytest.approx(cfg.boost_time + 1.0, abs=1e-6)
 
 
 @settings(max_examples=80, deadline=None)
@@ -161,10 +164,12 @@ def test_the_old_integral_gain_leaves_the_thrust_offset_for_seconds():
 
 def test_the_old_integral_gain_leaves_an_offset_under_the_stiffer_vertical_loop_too():
     """vertical_scale 2 (ki x 8, kp x 4 vertically) makes the old ki's offset smaller and
-    shorter, but still above the rule's. Measured: 0.045 / 0.009 m against 0.0002 / 0.000."""
+    shorter, but still above the rule's. Measured: 0.028 / 0.0035 m against 0.0001 / 0.000
+    (0.045 / 0.009 m before the twenty-third session's separate stiff integral and its
+    vertical start 0.5 s sooner)."""
     early, late = _offset("physical", "thrust", ki=0.8, vertical_scale=2.0)
     rule_early, rule_late = _offset("physical", "thrust", vertical_scale=2.0)
-    assert early > rule_early + 0.02 and late > rule_late + 0.005
+    assert early > rule_early + 0.02 and late > rule_late + 0.002
 
 
 def test_a_users_slower_loop_keeps_the_integrators_authority():

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as hst
 from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, STRETCHED
 
@@ -29,6 +29,7 @@ from quadftc.control.spinning import (
     recovery_plan,
     reduced_model,
     relaxed_hover,
+    stiff_integral,
     uncontrollable_spin,
     vertical_force,
     vertical_scale_at,
@@ -313,6 +314,7 @@ def test_vertical_scale_is_full_near_upright_and_fades_by_tilt_max():
     assert vertical_scale_at(sc, 1.0) == 1.0
 
 
+@settings(deadline=None)  # the first call compiles vertical_force
 @given(fz=hst.floats(0.1, 50.0), dfz=hst.floats(-20.0, 20.0), t_use=hst.floats(0.1, 80.0),
        horiz=hst.floats(0.0, 80.0))
 def test_vertical_force_takes_only_the_room_the_horizontal_leaves(fz, dfz, t_use, horiz):
@@ -333,21 +335,70 @@ def test_vertical_force_in_numbers():
     assert vertical_force(10.0, -3.0, 10.0, 9.0) == 7.0  # a decrease, whatever the room
 
 
+def test_stiff_integral_in_numbers():
+    from quadftc.control.spinning import INT_AUTHORITY as A
+
+    assert stiff_integral(1.0, 0.5) == 1.0  # within the authority: as it is
+    assert stiff_integral(3.0, 0.5) == A - 0.5  # the sum held at +A
+    assert stiff_integral(-3.0, 0.5) == -A - 0.5  # and at -A
+    assert stiff_integral(0.7, A) == 0.0  # the common integral has all of it
+
+
 def test_the_stiff_vertical_integral_keeps_the_integrators_authority():
     """The vertical integral is INT_AUTHORITY at most with either scale: the common loop's
-    state is clamped at INT_AUTHORITY / ki, and the stiff loop's zs^3 times it is clipped to
-    the same. At the clamp the two scales command the same; an eighth of the way they do not
-    (with zs = 2 the stiff integral is then the full authority against an eighth)."""
+    state is clamped at INT_AUTHORITY / ki, and the stiff loop's extra integral is clipped
+    so that the sum stays within it. At the common clamp any extra integral commands what
+    vertical_scale 1 does; with the common integral at an eighth of it, the extra integral
+    moves the command."""
     from quadftc.control.spinning import INT_AUTHORITY
 
     cfg = SpinConfig(tilt_max=0.03)
     one = dataclasses.replace(cfg, vertical_scale=1.0)
     at_clamp = INT_AUTHORITY / cfg.integral_gain
-    np.testing.assert_allclose(_spin_command(PHYSICAL, cfg, 1, 0.0, int_z=at_clamp),
-                               _spin_command(PHYSICAL, one, 1, 0.0, int_z=at_clamp), rtol=1e-12)
+    np.testing.assert_allclose(
+        _spin_command(PHYSICAL, cfg, 1, 0.0, int_z=at_clamp, int_stiff=0.5 * INT_AUTHORITY),
+        _spin_command(PHYSICAL, one, 1, 0.0, int_z=at_clamp), rtol=1e-12)
     part = at_clamp / 8.0
-    stiff = _spin_command(PHYSICAL, cfg, 1, 0.0, int_z=part)
+    stiff = _spin_command(PHYSICAL, cfg, 1, 0.0, int_z=part, int_stiff=0.5 * INT_AUTHORITY)
     assert np.abs(stiff - _spin_command(PHYSICAL, one, 1, 0.0, int_z=part)).max() > 1.0
+
+
+def test_the_stiff_vertical_integral_integrates_at_its_scaled_gain():
+    """Upright (zs = vertical_scale = 2) one tick with a vertical error ez adds
+    dt (zs^3 - 1) ki ez to the extra integral, and dt ez to the common state; with
+    vertical_scale 1 the extra integral stays 0. A command made from the state alone (the
+    scale changing with the tilt) does not change the state: the integral force is carried
+    in the state, not recomputed from the common one."""
+    from quadftc.control.spinning import N_SPIN_STATE, SS_INT, SS_INT_STIFF
+
+    cfg = SpinConfig(tilt_max=0.03)
+    ez, dt, ki = 0.1, 1e-3, cfg.integral_gain
+    st = np.zeros(N_SPIN_STATE)
+    _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, integrate_z=True, state=st)
+    assert st[SS_INT + 2] == pytest.approx(dt * ez, rel=1e-12)
+    assert st[SS_INT_STIFF] == pytest.approx(dt * 7.0 * ki * ez, rel=1e-12)
+    _spin_command(PHYSICAL, dataclasses.replace(cfg, vertical_scale=1.0), 1, 0.0, ez=ez,
+                  integrate_z=True, state=st)
+    assert st[SS_INT_STIFF] == 0.0
+    _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, int_stiff=0.3, state=st)  # not integrating
+    assert st[SS_INT_STIFF] == 0.3
+    _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, int_stiff=0.3, integrate_z=True, faded=True,
+                  state=st)  # the scale at 1: the extra integral holds
+    assert st[SS_INT_STIFF] == 0.3
+
+
+def test_a_faded_vertical_scale_keeps_the_integral_it_carries():
+    """Where the tilt fades the scale to 1 the stiffer loop's proportional and derivative
+    parts vanish, so with no extra integral it commands what vertical_scale 1 does; the extra
+    integral it carries still acts (it changes only at the rate the scale gives)."""
+    cfg = SpinConfig(tilt_max=0.03)
+    one = dataclasses.replace(cfg, vertical_scale=1.0)
+    ez = 0.1
+    base = _spin_command(PHYSICAL, one, 1, 0.0, ez=ez)
+    np.testing.assert_allclose(_spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, faded=True), base,
+                               rtol=1e-12)
+    carried = _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, faded=True, int_stiff=0.5)
+    assert np.abs(carried - base).max() > 1.0
 
 
 def test_gyro_range_clips_sensed_rates():
@@ -384,13 +435,22 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
 
 
 def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0),
-                  int_z=0.0):
+                  int_z=0.0, int_stiff=0.0, integrate_z=False, state=None, faded=False):
     """Rotor commands [rad/s] on the first tick of spin_control at the relaxed hover (its
     attitude and rates), with a position error e [m] along (0.8, 0.6, 0) in the earth frame
     and ez [m] along z; the vehicle and the path both at velocity vel [m/s], the path's
-    acceleration acc [m/s^2] (earth frame); the vertical integrator's state int_z [m s]
-    (the first tick does not integrate vertically)."""
-    from quadftc.control.spinning import N_SPIN_STATE, SS_INT, pack_spin, spin_control
+    acceleration acc [m/s^2] (earth frame); the vertical integrator's state int_z [m s] and
+    the stiffer loop's extra integral int_stiff [m/s^2] (the first tick integrates
+    vertically only with integrate_z). The state after the tick is copied into state. faded:
+    the stiffer loop's scale at 1 on this attitude, as past tilt_max_deg."""
+    from quadftc.control.spinning import (
+        N_SPIN_STATE,
+        S_INT_Z,
+        SS_INT,
+        SS_INT_STIFF,
+        pack_spin,
+        spin_control,
+    )
     from quadftc.paths.evaluate import N_REF, REF_ACC, REF_POS, REF_VEL
     from quadftc.plant.model import X_VEL
     from quadftc.plant.sensors import true_euler_state
@@ -406,9 +466,16 @@ def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0
     ref[REF_ACC:REF_ACC + 3] = acc
     out = np.zeros(4)
     st = np.zeros(N_SPIN_STATE)
-    st[SS_INT + 2] = int_z
-    spin_control(y, attitude_trig(y), ref, lost, np.array(eq.speeds), v.pack(), pack_spin(v, cfg),
+    st[SS_INT + 2], st[SS_INT_STIFF] = int_z, int_stiff
+    sc = pack_spin(v, cfg)
+    if integrate_z:
+        sc[S_INT_Z] = 0.0
+    if faded:  # cosines above any n_up: vertical_scale_at gives 1
+        sc[S_VCOS], sc[S_VCOS + 1] = 3.0, 2.0
+    spin_control(y, attitude_trig(y), ref, lost, np.array(eq.speeds), v.pack(), sc,
                  st, 1e-3, np.zeros((3, 3)), np.zeros((3, 3)), out)
+    if state is not None:
+        state[:] = st
     return out
 
 

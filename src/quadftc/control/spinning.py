@@ -578,6 +578,14 @@ def vertical_force(fz, dfz, t_use, horiz):
     return fz + dfz
 
 
+@jit_inline
+def stiff_integral(extra, common):
+    """The stiffer vertical loop's extra integral acceleration extra [m/s^2], kept so that
+    with the common loop's integral acceleration common [m/s^2] the sum stays within
+    +-INT_AUTHORITY."""
+    return min(INT_AUTHORITY - common, max(-INT_AUTHORITY - common, extra))
+
+
 def loop_rate(kp: float, kd: float, ki: float) -> float:
     """The slowest decay rate [1/s] of the position loop s^3 + kd s^2 + kp s + ki (its
     roots' largest real part, negated; 0 if the loop does not decay)."""
@@ -586,9 +594,10 @@ def loop_rate(kp: float, kd: float, ki: float) -> float:
 
 def vertical_integrator_start(cfg: SpinConfig) -> float:
     """Time after the switch [s] from which the vertical position integrator runs: the boost
-    window plus one time constant of the slowest root (the climb the boost causes is not a
-    force to learn; integrated, the study's height lost went 0.051-0.053 -> 0.069-0.082 m)."""
-    rate = loop_rate(cfg.kp, cfg.kd, cfg.integral_gain)
+    window plus one time constant of the vertical loop's slowest root, vertical_scale times
+    the common loop's (the climb the boost causes is not a force to learn; integrated, the
+    study's height lost went 0.051-0.053 -> 0.069-0.082 m)."""
+    rate = cfg.vertical_scale * loop_rate(cfg.kp, cfg.kd, cfg.integral_gain)
     return cfg.boost_time + (1.0 / rate if rate > 0.0 else np.inf)
 
 
@@ -1475,7 +1484,8 @@ SS_G, SS_G_SE = 13, 14  # the least-squares estimate of g and its standard error
 SS_OF = 15  # low-passed net rotor speed deviation [rad/s]
 SS_TRAP = 16  # 1: the switch found the body rate past sc[S_TRAP]: the raised tables fly
 SS_CALM = 17  # [s] since the rate's deviation last exceeded sc[S_TRAP] (raised tables only)
-N_SPIN_STATE = 18
+SS_INT_STIFF = 18  # the stiffer vertical loop's extra integral acceleration [m/s^2]
+N_SPIN_STATE = 19
 TRAP_CALM_S = 0.5  # the raised tables give way once the deviation has stayed below for this
 EST_TAU_S = 0.02  # [s] low-pass of the rates before their derivative (gyro noise / tau)
 EST_MIN_S = 0.05  # [s] of data before the estimate is used
@@ -1602,6 +1612,11 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
         # the boost's climb (the controller's own doing) lasts.
         if abs(e) < INT_BAND_M and (i < 2 or st[SS_AGE] >= sc[S_INT_Z]):
             st[SS_INT + i] = min(sc[S_INT_MAX], max(-sc[S_INT_MAX], st[SS_INT + i] + dt * e))
+            if i == 2 and sc[S_VSCALE] > 1.0:
+                # The stiffer loop's extra integral, at this tick's gain (zs^3 - 1) ki: a
+                # scale that moves with the tilt changes its rate, not its value.
+                st[SS_INT_STIFF] = stiff_integral(
+                    st[SS_INT_STIFF] + dt * (zs * zs * zs - 1.0) * ki * e, ki * st[SS_INT + i])
         a = pd_ddot + kp * e + kd * (pd_dot - vel[i]) + ki * st[SS_INT + i]
         if i == 0:
             fx = m * a
@@ -1609,14 +1624,12 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
             fy = m * a
         else:
             fz = m * (a + g)
-            if zs > 1.0:
+            if sc[S_VSCALE] > 1.0:
                 # The stiffer vertical loop's extra force (SpinConfig.vertical_scale: roots
                 # zs times the horizontal's), within the room the horizontal demand leaves
-                # (below); its integral part within the same INT_AUTHORITY as the common one.
-                i_common = ki * st[SS_INT + i]
-                i_stiff = min(INT_AUTHORITY, max(-INT_AUTHORITY, zs * zs * zs * i_common))
+                # (below); its integral part with the common one's within INT_AUTHORITY.
                 dfz = m * ((zs * zs - 1.0) * kp * e + (zs - 1.0) * kd * (pd_dot - vel[i])
-                           + i_stiff - i_common)
+                           + stiff_integral(st[SS_INT_STIFF], ki * st[SS_INT + i]))
 
     # Vertical first, as PX4's position control: the force may use thrust_use of the largest
     # collective the design's distribution allows (every working rotor within its top
