@@ -369,7 +369,7 @@ def test_the_stiff_vertical_integral_integrates_at_its_scaled_gain():
     vertical_scale 1 the extra integral stays 0. A command made from the state alone (the
     scale changing with the tilt) does not change the state: the integral force is carried
     in the state, not recomputed from the common one."""
-    from quadftc.control.spinning import N_SPIN_STATE, SS_INT, SS_INT_STIFF
+    from quadftc.control.spinning import INT_AUTHORITY, N_SPIN_STATE, SS_INT, SS_INT_STIFF
 
     cfg = SpinConfig(tilt_max=0.03)
     ez, dt, ki = 0.1, 1e-3, cfg.integral_gain
@@ -385,6 +385,11 @@ def test_the_stiff_vertical_integral_integrates_at_its_scaled_gain():
     _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, int_stiff=0.3, integrate_z=True, faded=True,
                   state=st)  # the scale at 1: the extra integral holds
     assert st[SS_INT_STIFF] == 0.3
+    # ... but the sum stays within the authority there too: with the common integral at its
+    # clamp the extra one is taken back to 0.
+    _spin_command(PHYSICAL, cfg, 1, 0.0, ez=ez, int_z=INT_AUTHORITY / ki, int_stiff=0.3,
+                  integrate_z=True, faded=True, state=st)
+    assert st[SS_INT_STIFF] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_a_faded_vertical_scale_keeps_the_integral_it_carries():
