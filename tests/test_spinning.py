@@ -26,6 +26,7 @@ from quadftc.control.spinning import (
     S_VSCALE,
     _unactuated,
     gain_table,
+    recovery_lines,
     recovery_plan,
     reduced_model,
     relaxed_hover,
@@ -1382,3 +1383,27 @@ def test_the_pair_only_design_sets_the_opposite_rotor_to_zero_not_to_its_share()
     m = simulate(scn.with_(spin=replace(scn.spin, pair_only=True, inertia_error=0.0))).metrics
     assert not m["crashed"]
     assert m["rmse_post_fault_m"] < 0.1, m["rmse_post_fault_m"]
+
+
+def test_inertia_margin_brings_the_coupling_window_to_the_fraction_of_the_spin():
+    """inertia_margin's x: with I_z (1 - x) the plant's coupling window reaches 0.9 of the
+    spin, checked by designing nothing but coupling_window on that vehicle. `physical` ('+',
+    I_x = I_y): r* = 15.8 rad/s, so 1 - x (I_z / (I_z - I_x)) = 15.8 / 22.5 and x = 0.125.
+    A window already past the fraction gives 0; no spin, inf."""
+    from quadftc.control.spinning import coupling_window, inertia_margin
+
+    spin = recovery_plan(PHYSICAL, 1, SpinConfig()).steady.spin
+    x = inertia_margin(PHYSICAL, 1, spin)
+    ix, iy, iz = PHYSICAL.inertia_kg_m2
+    assert x == pytest.approx((1.0 - 15.7957 / (0.9 * abs(spin))) * (iz - ix) / iz, rel=1e-3)
+    moved = PHYSICAL.with_(inertia_kg_m2=(ix, iy, iz * (1.0 - x)))
+    assert max(abs(z) for z in coupling_window(moved, 1)) == pytest.approx(0.9 * abs(spin),
+                                                                          rel=1e-6)
+    assert inertia_margin(PHYSICAL, 1, spin, fraction=0.5) == 0.0  # 15.8 > 12.5 already
+    assert inertia_margin(PHYSICAL, 1, 0.0) == np.inf
+
+
+def test_recovery_lines_state_the_inertia_margin():
+    line = recovery_lines(PHYSICAL)[0]
+    assert ("; coupling zero 15.8 rad/s (0.63 of the spin, 0.9 of it if I_z were 12 % smaller); "
+            "tips at") in line

@@ -310,19 +310,53 @@ def _pair_axes(v: Vehicle, lost: int) -> tuple[np.ndarray, np.ndarray]:
     return e, np.array([-e[1], e[0]])
 
 
+def _couplings(v: Vehicle, lost: int, om: float | None = None) -> np.ndarray:
+    """The two cross couplings of _coupling_zeros as (value at r = 0, slope in r) rows, at
+    net rotor speed om [rad/s] (default: the two-rotor hover's)."""
+    e, across = _pair_axes(v, lost)
+    om = spinning_equilibrium(v, lost).net_rotor_speed if om is None else om
+    vp = v.pack()
+    J0, J1 = (rate_jacobian(v, r, om, vp) for r in (0.0, 1.0))
+    return np.array([(float(to @ J0 @ frm), float(to @ (J1 - J0) @ frm))
+                     for to, frm in ((across, e), (e, across))])
+
+
 def _coupling_zeros(v: Vehicle, lost: int) -> tuple[float, float]:
     """Spins [rad/s] at which d(rate across)'/d(rate about e) and d(rate about e)'/d(rate
     across) of the rate rows of Eq. (8) vanish (e the pair's torque axis, across its line),
     at the two-rotor hover's net rotor speed: each coupling is affine in r."""
-    e, across = _pair_axes(v, lost)
-    eq = spinning_equilibrium(v, lost)
-    vp = v.pack()
-    J0, J1 = (rate_jacobian(v, r, eq.net_rotor_speed, vp) for r in (0.0, 1.0))
-    zeros = []
-    for to, frm in ((across, e), (e, across)):
-        c0, c1 = float(to @ J0 @ frm), float(to @ J1 @ frm)
-        zeros.append(-c0 / (c1 - c0) if c1 != c0 else np.inf)
+    c = _couplings(v, lost)
+    zeros = [-c0 / c1 if c1 != 0.0 else np.inf for c0, c1 in c]
     return zeros[0], zeros[1]
+
+
+INERTIA_STEP = 0.01  # relative change of I_z for the couplings' slope in I_z
+
+
+def inertia_margin(v: Vehicle, lost: int, spin: float, fraction: float = 0.9) -> float:
+    """How much smaller I_z may be [fraction of I_z] before the wider edge of the coupling
+    window (coupling_window) reaches `fraction` of the spin |spin| [rad/s]: each coupling's
+    value at r = 0 is the rotors' momentum term, which I_z leaves alone, and its slope in r is
+    affine in I_z, so each zero moves as 1 / slope. 0 if the window already reaches it; inf
+    if no smaller I_z brings it there (docs/spinning-flight.md, section 3, "Four seeds")."""
+    target = fraction * abs(spin)
+    if not np.isfinite(target) or target <= 0.0:
+        return np.inf
+    om = spinning_equilibrium(v, lost).net_rotor_speed
+    ix, iy, iz = v.inertia_kg_m2
+    c = _couplings(v, lost, om)
+    dc = (_couplings(v.with_(inertia_kg_m2=(ix, iy, iz * (1.0 - INERTIA_STEP))), lost, om)
+          - c) / INERTIA_STEP  # d/dx of the couplings at I_z (1 - x), x = 0
+    best = np.inf
+    for (c0, s0), (_, ds) in zip(c, dc, strict=True):
+        if s0 == 0.0 or abs(c0 / s0) >= target:
+            return 0.0
+        # |c0 / (s0 + x ds)| = target on the side of s0: s0 + x ds = sign(s0) |c0| / target
+        if ds != 0.0:
+            x = (np.sign(s0) * abs(c0) / target - s0) / ds
+            if x > 0.0:
+                best = min(best, x)
+    return float(best)
 
 
 def uncontrollable_spin(v: Vehicle, lost: int) -> float:
@@ -1285,6 +1319,22 @@ def _offset_text(v: Vehicle, k: int) -> str:
                "and the least-torque thrusts have no yaw torque to spin it up"))
 
 
+def _margin_text(v: Vehicle, k: int, spin: float) -> str:
+    """The coupling window's wider edge against the steady spin [rad/s], and how much
+    smaller I_z would bring it to 0.9 of it (inertia_margin), or ''."""
+    try:
+        top = max(abs(z) for z in coupling_window(v, k))
+        x = inertia_margin(v, k, spin)
+    except ValueError:  # no two-rotor hover to read the couplings at
+        return ""
+    if not (np.isfinite(top) and np.isfinite(spin) and spin > 0.0):
+        return ""
+    tail = ("" if not np.isfinite(x) else ", already past 0.9 of it" if x == 0.0 else
+            ", 0.9 of it if I_z were less than 1 % smaller" if x < 0.01 else
+            f", 0.9 of it if I_z were {100 * x:.0f} % smaller")
+    return f"; coupling zero {top:.1f} rad/s ({top / spin:.2f} of the spin{tail})"
+
+
 def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
     """One line per motor: the steady relaxed hover the spinning controller would fly after
     that motor's complete loss (rotors left, spin [rad/s], the fastest rotor's share of its
@@ -1312,7 +1362,8 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
         acc, tilt, rate = v.loss_tip(k)
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {row[L_STEADY]:.1f} "
                    f"rad/s (body rate {row[L_BODY]:.1f}{_flown_text(row)}), fastest rotor at "
-                   f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}; tips at "
+                   f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}"
+                   f"{_margin_text(v, k, row[L_STEADY])}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
                    f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)"
                    + (f"; {offset}" if (offset := _offset_text(v, k)) else ""))
