@@ -1385,22 +1385,35 @@ def test_the_pair_only_design_sets_the_opposite_rotor_to_zero_not_to_its_share()
     assert m["rmse_post_fault_m"] < 0.1, m["rmse_post_fault_m"]
 
 
-def test_inertia_margin_brings_the_coupling_window_to_the_fraction_of_the_spin():
+@pytest.mark.parametrize("inertia", [None, (0.0020, 0.0026, 0.004)])
+def test_inertia_margin_brings_the_coupling_window_to_the_fraction_of_the_spin(inertia):
     """inertia_margin's x: with I_z (1 - x) the plant's coupling window reaches 0.9 of the
-    spin, checked by designing nothing but coupling_window on that vehicle. `physical` ('+',
-    I_x = I_y): r* = 15.8 rad/s, so 1 - x (I_z / (I_z - I_x)) = 15.8 / 22.5 and x = 0.125.
+    spin, checked by nothing but coupling_window on that vehicle: on `physical` (I_x = I_y,
+    the window one point) and with I_x != I_y (two edges, the wider one reaching it first).
     A window already past the fraction gives 0; no spin, inf."""
     from quadftc.control.spinning import coupling_window, inertia_margin
 
-    spin = recovery_plan(PHYSICAL, 1, SpinConfig()).steady.spin
-    x = inertia_margin(PHYSICAL, 1, spin)
-    ix, iy, iz = PHYSICAL.inertia_kg_m2
-    assert x == pytest.approx((1.0 - 15.7957 / (0.9 * abs(spin))) * (iz - ix) / iz, rel=1e-3)
-    moved = PHYSICAL.with_(inertia_kg_m2=(ix, iy, iz * (1.0 - x)))
+    v = PHYSICAL if inertia is None else PHYSICAL.with_(inertia_kg_m2=inertia)
+    spin = recovery_plan(v, 1, SpinConfig()).steady.spin
+    x = inertia_margin(v, 1, spin)
+    ix, iy, iz = v.inertia_kg_m2
+    moved = v.with_(inertia_kg_m2=(ix, iy, iz * (1.0 - x)))
+    assert 0.0 < x < 0.5
     assert max(abs(z) for z in coupling_window(moved, 1)) == pytest.approx(0.9 * abs(spin),
                                                                           rel=1e-6)
-    assert inertia_margin(PHYSICAL, 1, spin, fraction=0.5) == 0.0  # 15.8 > 12.5 already
-    assert inertia_margin(PHYSICAL, 1, 0.0) == np.inf
+    assert inertia_margin(v, 1, spin, fraction=0.1) == 0.0  # the window already past it
+    assert inertia_margin(v, 1, 0.0) == np.inf
+
+
+def test_inertia_margin_of_physical_in_closed_form():
+    """I_x = I_y: r* = 15.8 rad/s scales as 1 / (I_z - I_x), so 0.9 of the spin is reached
+    at 1 - x I_z / (I_z - I_x) = 15.8 / (0.9 |spin|)."""
+    from quadftc.control.spinning import inertia_margin
+
+    spin = recovery_plan(PHYSICAL, 1, SpinConfig()).steady.spin
+    ix, _, iz = PHYSICAL.inertia_kg_m2
+    assert inertia_margin(PHYSICAL, 1, spin) == pytest.approx(
+        (1.0 - 15.7957 / (0.9 * abs(spin))) * (iz - ix) / iz, rel=1e-3)
 
 
 def test_recovery_lines_state_the_inertia_margin():
