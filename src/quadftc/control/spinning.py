@@ -321,19 +321,21 @@ def _couplings(v: Vehicle, lost: int, om: float | None = None) -> np.ndarray:
                      for to, frm in ((across, e), (e, across))])
 
 
-def _coupling_zeros(v: Vehicle, lost: int) -> tuple[float, float]:
+def _coupling_zeros(v: Vehicle, lost: int, om: float | None = None) -> tuple[float, float]:
     """Spins [rad/s] at which d(rate across)'/d(rate about e) and d(rate about e)'/d(rate
     across) of the rate rows of Eq. (8) vanish (e the pair's torque axis, across its line),
     at the two-rotor hover's net rotor speed: each coupling is affine in r."""
-    c = _couplings(v, lost)
+    c = _couplings(v, lost, om)
     zeros = [-c0 / c1 if c1 != 0.0 else np.inf for c0, c1 in c]
     return zeros[0], zeros[1]
 
 
 INERTIA_STEP = 0.01  # relative change of I_z for the couplings' slope in I_z
+MARGIN_FRACTION = 0.9  # the share of the steady spin the inertia margin is counted to
 
 
-def inertia_margin(v: Vehicle, lost: int, spin: float, fraction: float = 0.9) -> float:
+def inertia_margin(v: Vehicle, lost: int, spin: float,
+                   fraction: float = MARGIN_FRACTION) -> float:
     """How much smaller I_z may be [fraction of I_z] before the wider edge of the coupling
     window (coupling_window) reaches `fraction` of the spin |spin| [rad/s]: each coupling's
     value at r = 0 is the rotors' momentum term, which I_z leaves alone, and its slope in r is
@@ -342,7 +344,11 @@ def inertia_margin(v: Vehicle, lost: int, spin: float, fraction: float = 0.9) ->
     target = fraction * abs(spin)
     if not np.isfinite(target) or target <= 0.0:
         return np.inf
-    om = spinning_equilibrium(v, lost).net_rotor_speed
+    return _margin_of(v, lost, target, spinning_equilibrium(v, lost).net_rotor_speed)
+
+
+def _margin_of(v: Vehicle, lost: int, target: float, om: float) -> float:
+    """inertia_margin for a window edge target [rad/s] > 0, at net rotor speed om [rad/s]."""
     ix, iy, iz = v.inertia_kg_m2
     c = _couplings(v, lost, om)
     dc = (_couplings(v.with_(inertia_kg_m2=(ix, iy, iz * (1.0 - INERTIA_STEP))), lost, om)
@@ -1157,7 +1163,8 @@ L_FEASIBLE, L_SPIN, L_SPEED = 0, 1, 2  # columns of recovery_limits
 L_ROTORS, L_STEADY, L_BODY, L_MARGIN = 3, 6, 7, 8
 L_LIFT, L_R_ON, L_FALL = 9, 10, 11  # pair_fall's three figures
 L_FLOWN = 12  # flown_spin's spin and body rate
-N_PLAN = 14
+L_WINDOW = 14  # the coupling window's wider edge [rad/s] and the inertia margin
+N_PLAN = 16
 FLOWN_APART = 0.01  # a flown spin this share off the planned one is reported beside it
 
 
@@ -1179,6 +1186,7 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out = np.zeros((N_ROTORS, N_PLAN))
     out[:, L_SPIN:L_SPEED + 1] = np.inf
     out[:, L_LIFT:L_R_ON + 1] = np.inf
+    out[:, L_WINDOW:] = np.nan
     for k in range(1, N_ROTORS + 1):
         try:
             plan = recovery_plan(v, k, cfg)
@@ -1190,9 +1198,10 @@ def _plans(v: Vehicle, cfg: SpinConfig) -> np.ndarray:
         out[k - 1, L_STEADY:L_LIFT] = (abs(eq.spin), eq.body_rate, eq.thrust_margin)
         out[k - 1, L_LIFT:L_FLOWN] = pair_fall(v, k, plan)
         try:
-            out[k - 1, L_FLOWN:] = flown_spin(v, k, cfg)[:2]
+            out[k - 1, L_FLOWN:L_WINDOW] = flown_spin(v, k, cfg)[:2]
         except ValueError:  # no spin admits a gain: nothing is flown
-            out[k - 1, L_FLOWN:] = np.nan
+            out[k - 1, L_FLOWN:L_WINDOW] = np.nan
+        out[k - 1, L_WINDOW:] = _window_margin(v, k, abs(eq.spin))
     return out
 
 
@@ -1319,19 +1328,29 @@ def _offset_text(v: Vehicle, k: int) -> str:
                "and the least-torque thrusts have no yaw torque to spin it up"))
 
 
-def _margin_text(v: Vehicle, k: int, spin: float) -> str:
-    """The coupling window's wider edge against the steady spin [rad/s], and how much
-    smaller I_z would bring it to 0.9 of it (inertia_margin), or ''."""
+def _window_margin(v: Vehicle, k: int, spin: float) -> tuple[float, float]:
+    """(the coupling window's wider edge [rad/s], inertia_margin at the steady spin spin
+    [rad/s]) from one two-rotor hover; nan for both where there is none or no spin."""
+    if not (np.isfinite(spin) and spin > 0.0):
+        return np.nan, np.nan
     try:
-        top = max(abs(z) for z in coupling_window(v, k))
-        x = inertia_margin(v, k, spin)
+        om = spinning_equilibrium(v, k).net_rotor_speed
     except ValueError:  # no two-rotor hover to read the couplings at
+        return np.nan, np.nan
+    top = max(abs(z) for z in _coupling_zeros(v, k, om))
+    return top, _margin_of(v, k, MARGIN_FRACTION * spin, om)
+
+
+def _margin_text(row: np.ndarray) -> str:
+    """The plan table's coupling window edge against the steady spin and its inertia
+    margin (inertia_margin), or ''."""
+    top, x, spin = row[L_WINDOW], row[L_WINDOW + 1], row[L_STEADY]
+    if not (np.isfinite(top) and spin > 0.0):
         return ""
-    if not (np.isfinite(top) and np.isfinite(spin) and spin > 0.0):
-        return ""
-    tail = ("" if not np.isfinite(x) else ", already past 0.9 of it" if x == 0.0 else
-            ", 0.9 of it if I_z were less than 1 % smaller" if x < 0.01 else
-            f", 0.9 of it if I_z were {100 * x:.0f} % smaller")
+    share = f"{MARGIN_FRACTION:g} of it"
+    tail = ("" if not np.isfinite(x) else f", already past {share}" if x == 0.0 else
+            f", {share} if I_z were less than 1 % smaller" if x < 0.01 else
+            f", {share} if I_z were {100 * x:.0f} % smaller")
     return f"; coupling zero {top:.1f} rad/s ({top / spin:.2f} of the spin{tail})"
 
 
@@ -1363,7 +1382,7 @@ def recovery_lines(v: Vehicle, cfg: SpinConfig | None = None) -> list[str]:
         out.append(f"motor {k} lost: rotors {rotors} left, steady spin {row[L_STEADY]:.1f} "
                    f"rad/s (body rate {row[L_BODY]:.1f}{_flown_text(row)}), fastest rotor at "
                    f"{100 / row[L_MARGIN]:.0f} % of its top speed{verdict}"
-                   f"{_margin_text(v, k, row[L_STEADY])}; tips at "
+                   f"{_margin_text(row)}; tips at "
                    f"{acc:.0f} rad/s^2 until a switch ({tilt:.0f} "
                    f"deg and {rate:.1f} rad/s after {TIP_LATENCY_S * 1e3:.0f} ms)"
                    + (f"; {offset}" if (offset := _offset_text(v, k)) else ""))
