@@ -492,8 +492,9 @@ def test_position_loop_takes_the_paths_own_velocity_and_acceleration():
     commands what a position error a / (kp + ki dt) does (the integrator's first step is
     inside its band). (Until 2026-12-24 they were backward
     differences of the position: zero on the first tick, so that vehicle was braked by
-    kd v, and on the second a velocity step over one tick, clipped at 5 m/s^2.)"""
-    cfg = SpinConfig(tilt_max=0.03)
+    kd v, and on the second a velocity step over one tick, clipped at 5 m/s^2.) The drag's
+    feed-forward is off here (next test)."""
+    cfg = SpinConfig(tilt_max=0.03, feedforward=False)
     rest = _spin_command(PHYSICAL, cfg, 1, 0.0)
     moving = _spin_command(PHYSICAL, cfg, 1, 0.0, vel=(1.6, 1.2, 0.0))
     np.testing.assert_allclose(moving, rest, rtol=1e-9, atol=1e-9)
@@ -502,6 +503,20 @@ def test_position_loop_takes_the_paths_own_velocity_and_acceleration():
     pushed = _spin_command(PHYSICAL, cfg, 1, 0.0, acc=(0.8 * a, 0.6 * a, 0.0))
     assert np.abs(ahead - rest).max() > 1.0  # the error moves the command
     np.testing.assert_allclose(pushed, ahead, rtol=1e-9, atol=1e-6)
+
+
+def test_drag_feedforward_is_the_drag_at_the_paths_velocity():
+    """With SpinConfig.feedforward, a vehicle on the path and moving with it at v gets the
+    command of one at rest on a path accelerating at D v / m (`physical`'s drag is the same
+    0.1 N s/m on every body axis, so R D R^T v = D v); without it, that of one at rest."""
+    cfg = SpinConfig(tilt_max=0.03)
+    vel = np.array([0.08, 0.06, 0.0])  # [m/s]: D v / m = 0.02 m/s^2, inside the tilt limit
+    moving = _spin_command(PHYSICAL, cfg, 1, 0.0, vel=tuple(vel))
+    drag = PHYSICAL.translational_drag_n_s_m[0] * vel / PHYSICAL.mass_kg
+    pushed = _spin_command(PHYSICAL, cfg, 1, 0.0, acc=tuple(drag))
+    rest = _spin_command(PHYSICAL, cfg, 1, 0.0)
+    assert np.abs(moving - rest).max() > 0.3  # the drag moves the command
+    np.testing.assert_allclose(moving, pushed, rtol=1e-9, atol=1e-6)
 
 
 @pytest.mark.parametrize("tilt", [0.01, 0.03])

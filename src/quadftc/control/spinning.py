@@ -34,7 +34,7 @@ from scipy.optimize import minimize
 from .._cache import cached_array, path_of
 from .._jit import jit_inline
 from .._schema import InputError, PhysicsWarning, bounds, frozen
-from ..paths.evaluate import REF_ACC, REF_POS, REF_VEL
+from ..paths.evaluate import REF_ACC, REF_JERK, REF_POS, REF_VEL
 from ..plant.model import (
     E_P,
     E_Q,
@@ -51,7 +51,7 @@ from ..plant.model import (
     to_body,
     to_earth,
 )
-from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, V_B, V_G, V_M, V_OMAX, Vehicle
+from ..plant.vehicle import N_ROTORS, TIP_LATENCY_S, V_B, V_DRAG_T, V_G, V_M, V_OMAX, Vehicle
 
 N_GRID = 41  # spin-rate grid points of the gain table
 INT_BAND_M = 0.3  # the position integrator runs only within this error [m] (spinning-flight.md 3)
@@ -486,6 +486,7 @@ POS_KP, POS_KD = 6.0, 4.5  # the position PID's default kp [1/s^2] and kd [1/s]
 # The vertical loop's roots over the horizontal's: PX4's vertical over horizontal velocity
 # gain, MPC_Z_VEL_P / MPC_XY_VEL_P = 0.2 / 0.09 = 2.2, rounded down (docs/spinning-flight.md 3)
 VERTICAL_SCALE = 2.0
+LAG_MAX_S = 1.0  # the largest axis lag [s] fed forward (`steady_lag`)
 
 
 def double_root_ki(kp: float, kd: float) -> float:
@@ -551,6 +552,10 @@ class SpinConfig:
     for the extra vertical force after the horizontal demand and the thrust axis is within
     half the vehicle's tilt_max_deg of the vertical; fading to 1 at tilt_max_deg (the
     force a tilted axis adds leaks sideways). 1: one loop for all three axes.
+    feedforward: the position loop adds the model's body drag at the path's velocity and
+    asks for the path's acceleration the thrust axis's lag ahead (`direction_lag`, a + tau
+    j); off: the path's acceleration alone, as before 2026-12-24 (docs/spinning-flight.md,
+    section 5).
     """
 
     q_rate: Weight = 1.1
@@ -571,6 +576,7 @@ class SpinConfig:
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
     pair_only: bool = False
     vertical_scale: Annotated[float, bounds(1.0, 10.0)] = VERTICAL_SCALE
+    feedforward: bool = True
 
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,
@@ -940,6 +946,46 @@ def flown_spin(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[float, float, fl
             return float(abs(w[2])), float(np.linalg.norm(w)), float(np.abs(w).max())
         prev = (w, acc)
     return np.nan, np.nan, np.nan
+
+
+def direction_lag(d: DesignPoint, k: np.ndarray) -> float:
+    """How late [s] the primary axis follows a desired direction that turns at a constant
+    rate in the earth frame, under gains k (N_IN x N_Z, `_tables`) at design d: tau with
+    n = n_des - tau n_des' in the steady state (the isotropic part of the 2 x 2 response;
+    inf if the closed loop is not stable).
+
+    In the body, h = R^T n_des obeys h' = h x w + R^T n_des', so a constant earth-frame
+    n_des' enters e' (`design_point`) as an input turning at the spin w_n = w . n; with
+    J the quarter turn about n, that input is Re{(I + jJ) c e^(j w_n t)} and the error
+    Re{C (j w_n - A_cl)^-1 E (I + jJ)} c (E the e rows, A_cl = A - B k)."""
+    m, n = d.m, 4 + d.m
+    gains = np.zeros((m, n))
+    gains[:, :4] = k[:m, :4]
+    gains[:, 4:] = k[:m, 4:4 + m]
+    a_cl = d.A - d.B @ gains
+    if np.linalg.eigvals(a_cl).real.max() >= 0.0:
+        return np.inf
+    w_n = float(np.asarray(d.hover.rates) @ d.axis)
+    e_rows = np.zeros((n, 2))
+    e_rows[2, 0] = e_rows[3, 1] = 1.0
+    quarter = np.array([[0.0, -1.0], [1.0, 0.0]])
+    resp = np.real(e_rows.T @ np.linalg.solve(1j * w_n * np.eye(n) - a_cl,
+                                              e_rows @ (np.eye(2) + 1j * quarter)))
+    return float(0.5 * (resp[0, 0] + resp[1, 1]))
+
+
+def steady_lag(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray, points: list,
+               K: np.ndarray) -> float:
+    """`direction_lag` [s] of the table (rs, points, K of `_tables`) at its grid spin
+    nearest the spin it settles at (`flown_spin`); 0 where it does not settle, or where the
+    loop there is not stable or the lag is past LAG_MAX_S (a + tau j is a first-order
+    prediction)."""
+    r = flown_spin(v, lost, cfg)[0]
+    if not np.isfinite(r):
+        return 0.0
+    i = int(np.argmin(np.abs(np.abs(rs) - r)))
+    tau = direction_lag(points[i], K[i])
+    return tau if 0.0 <= tau <= LAG_MAX_S else 0.0
 
 
 def differential_authority(v: Vehicle, lost: int, d: DesignPoint) -> float:
@@ -1400,7 +1446,8 @@ S_TRAP = 12  # per lost rotor: the body rate [rad/s] at the switch past which th
 # tables fly (TRAP_LATCH x trap_rate; 0: no raised tables)
 S_VSCALE = S_TRAP + N_ROTORS  # vertical_scale
 S_VCOS = S_VSCALE + 1  # cosines of the axis tilts where the vertical scale is full, and 1
-S_BLOCKS = S_VCOS + 2
+S_FEEDFORWARD = S_VCOS + 2  # 1: the path's drag and the axis's lag fed forward
+S_BLOCKS = S_FEEDFORWARD + 1
 G_P, G_Q, G_AXIS, G_T1, G_T2, G_DIST, G_K = 0, 1, 2, 5, 8, 11, 15
 G_DK = G_K + N_IN * N_Z  # what the cap removed from input 0's gains on (dp, dq, e1, e2)
 G_DU_LIM = G_DK + 4  # differential_authority of the point [m g]
@@ -1418,7 +1465,8 @@ G_HK = G_BAND + 1
 G_K1 = G_HK + N_HYP * N_HK  # the pair-only gains on (dp, dq, e1, e2, du1) (`pair_only_gains`)
 G_K1_ON = G_K1 + N_HK  # their share of the command (`pair_share`) when the opposite rotor
 N_ROW = G_K1_ON + 1  # cannot follow its own
-B_R0, B_STEP, B_TOP, B_BASIS = 0, 1, 2, 3  # B_TOP: the adaptive band's largest |r| (0: none)
+B_R0, B_STEP, B_TOP, B_LAG, B_BASIS = 0, 1, 2, 3, 4  # B_TOP: the adaptive band's largest |r|
+# (0: none); B_LAG: the thrust axis's lag at the steady spin [s] (`direction_lag`)
 B_ROWS = B_BASIS + N_ROTORS * N_IN
 N_BLOCK = B_ROWS + N_GRID * N_ROW
 N_RAISED = N_ROTORS * N_BLOCK  # offset of the raised blocks (rate_weight) from the plain ones
@@ -1449,6 +1497,7 @@ def _design(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     out[S_INT_Z] = vertical_integrator_start(cfg)
     out[S_VSCALE] = cfg.vertical_scale
     out[S_VCOS], out[S_VCOS + 1] = vertical_scale_cosines(model)
+    out[S_FEEDFORWARD] = float(cfg.feedforward)
     ki = cfg.integral_gain
     out[S_INT_MAX] = INT_AUTHORITY / ki if ki > 0.0 else 0.0
     for lost in range(1, N_ROTORS + 1):
@@ -1470,6 +1519,7 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
     out[base + B_R0] = rs[0]
     out[base + B_STEP] = rs[1] - rs[0]
     out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
+    out[base + B_LAG] = steady_lag(model, lost, cfg, rs, points, K)
     out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
     # pair_only's gains and share: designed only when it flies (both read only if beta > 0)
     r_pair = pair_only_spin(model, lost, cfg) if cfg.pair_only else 0.0
@@ -1677,6 +1727,10 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
     for i in range(3):
         # The path's own velocity and acceleration (quadftc.paths), as the MSSC takes them.
         pd, pd_dot, pd_ddot = ref[REF_POS + i], ref[REF_VEL + i], ref[REF_ACC + i]
+        if i < 2 and sc[S_FEEDFORWARD] > 0.5:
+            # The thrust axis follows its command tau late (`direction_lag`): ask for the
+            # path's acceleration tau ahead, a + tau j.
+            pd_ddot += sc[base + B_LAG] * ref[REF_JERK + i]
         e = pd - pos[i]
         # Conditional integration: not past the band (the transient), nor vertically while
         # the boost's climb (the controller's own doing) lasts.
@@ -1700,6 +1754,16 @@ def spin_control(y, att, ref, lost, rotor, vp, sc, st, dt, R, W, omega_out):
                 # (below); its integral part with the common one's within INT_AUTHORITY.
                 dfz = m * ((zs * zs - 1.0) * kp * e + (zs - 1.0) * kd * (pd_dot - vel[i])
                            + stiff_integral(st[SS_INT_STIFF], ki * st[SS_INT + i]))
+    if sc[S_FEEDFORWARD] > 0.5:
+        # The body's translational drag at the path's velocity, fed forward: R D R^T v_d, D
+        # the model's drag per body axis (still air). The measured velocity's drag is left
+        # to act: it damps the error.
+        bu, bv, bw = to_body(R, ref[REF_VEL], ref[REF_VEL + 1], ref[REF_VEL + 2])
+        gx, gy, gz = to_earth(R, vp[V_DRAG_T] * bu, vp[V_DRAG_T + 1] * bv,
+                              vp[V_DRAG_T + 2] * bw)
+        fx += gx
+        fy += gy
+        fz += gz
 
     # Vertical first, as PX4's position control: the force may use thrust_use of the largest
     # collective the design's distribution allows (every working rotor within its top
