@@ -441,11 +441,12 @@ def test_recovery_boost_trades_peak_error_for_height(motor):
 
 
 def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0),
-                  int_z=0.0, int_stiff=0.0, integrate_z=False, state=None, faded=False):
+                  int_z=0.0, int_stiff=0.0, integrate_z=False, state=None, faded=False,
+                  jerk=(0.0, 0.0, 0.0)):
     """Rotor commands [rad/s] on the first tick of spin_control at the relaxed hover (its
     attitude and rates), with a position error e [m] along (0.8, 0.6, 0) in the earth frame
     and ez [m] along z; the vehicle and the path both at velocity vel [m/s], the path's
-    acceleration acc [m/s^2] (earth frame); the vertical integrator's state int_z [m s] and
+    acceleration acc [m/s^2] and jerk [m/s^3] (earth frame); the vertical integrator's state int_z [m s] and
     the stiffer loop's extra integral int_stiff [m/s^2] (the first tick integrates
     vertically only with integrate_z). The state after the tick is copied into state. faded:
     the stiffer loop's scale at 1 on this attitude, as past tilt_max_deg."""
@@ -457,7 +458,7 @@ def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0
         pack_spin,
         spin_control,
     )
-    from quadftc.paths.evaluate import N_REF, REF_ACC, REF_POS, REF_VEL
+    from quadftc.paths.evaluate import N_REF, REF_ACC, REF_JERK, REF_POS, REF_VEL
     from quadftc.plant.model import X_VEL
     from quadftc.plant.sensors import true_euler_state
 
@@ -470,6 +471,7 @@ def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0
     ref[REF_POS], ref[REF_POS + 1], ref[REF_POS + 2] = 0.8 * e, 0.6 * e, ez
     ref[REF_VEL:REF_VEL + 3] = vel
     ref[REF_ACC:REF_ACC + 3] = acc
+    ref[REF_JERK:REF_JERK + 3] = jerk
     out = np.zeros(4)
     st = np.zeros(N_SPIN_STATE)
     st[SS_INT + 2], st[SS_INT_STIFF] = int_z, int_stiff
@@ -510,13 +512,35 @@ def test_drag_feedforward_is_the_drag_at_the_paths_velocity():
     command of one at rest on a path accelerating at D v / m (`physical`'s drag is the same
     0.1 N s/m on every body axis, so R D R^T v = D v); without it, that of one at rest."""
     cfg = SpinConfig(tilt_max=0.03)
-    vel = np.array([0.08, 0.06, 0.0])  # [m/s]: D v / m = 0.02 m/s^2, inside the tilt limit
+    vel = np.array([0.08, 0.06, 0.05])  # [m/s]: |D v / m| = 0.022 m/s^2, inside the tilt limit
     moving = _spin_command(PHYSICAL, cfg, 1, 0.0, vel=tuple(vel))
     drag = PHYSICAL.translational_drag_n_s_m[0] * vel / PHYSICAL.mass_kg
     pushed = _spin_command(PHYSICAL, cfg, 1, 0.0, acc=tuple(drag))
     rest = _spin_command(PHYSICAL, cfg, 1, 0.0)
     assert np.abs(moving - rest).max() > 0.3  # the drag moves the command
     np.testing.assert_allclose(moving, pushed, rtol=1e-9, atol=1e-6)
+
+
+def test_lag_feedforward_is_the_horizontal_jerk_times_the_packed_lag():
+    """A path with horizontal jerk j commands what a path accelerating at tau j does (tau the
+    lost rotor's packed lag, `direction_lag`); its vertical jerk commands nothing (the
+    collective does not follow through the attitude loop); without feedforward neither."""
+    from quadftc.control.spinning import B_LAG, N_BLOCK, pack_spin
+
+    cfg = SpinConfig(tilt_max=0.03)
+    j = np.array([0.08, 0.06, 0.0])  # [m/s^3]: tau j = 0.016 m/s^2
+    rest = _spin_command(PHYSICAL, cfg, 2, 0.0)
+    for lost in (1, 2):
+        tau = pack_spin(PHYSICAL, cfg)[S_BLOCKS + (lost - 1) * N_BLOCK + B_LAG]
+        jerked = _spin_command(PHYSICAL, cfg, lost, 0.0, jerk=tuple(j))
+        pushed = _spin_command(PHYSICAL, cfg, lost, 0.0, acc=tuple(tau * j))
+        np.testing.assert_allclose(jerked, pushed, rtol=1e-9, atol=1e-6)
+    assert np.abs(jerked - rest).max() > 0.1  # measured 0.33 rad/s
+    up = _spin_command(PHYSICAL, cfg, 2, 0.0, jerk=(0.0, 0.0, 0.5))
+    np.testing.assert_allclose(up, rest, rtol=1e-12, atol=1e-9)
+    off = SpinConfig(tilt_max=0.03, feedforward=False)
+    np.testing.assert_allclose(_spin_command(PHYSICAL, off, 2, 0.0, jerk=tuple(j)),
+                               _spin_command(PHYSICAL, off, 2, 0.0), rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize("tilt", [0.01, 0.03])
