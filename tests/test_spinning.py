@@ -535,7 +535,7 @@ def test_lag_feedforward_is_the_horizontal_jerk_times_the_packed_lag():
         jerked = _spin_command(PHYSICAL, cfg, lost, 0.0, jerk=tuple(j))
         pushed = _spin_command(PHYSICAL, cfg, lost, 0.0, acc=tuple(tau * j))
         np.testing.assert_allclose(jerked, pushed, rtol=1e-9, atol=1e-6)
-    assert np.abs(jerked - rest).max() > 0.1  # measured 0.33 rad/s
+    assert np.abs(jerked - rest).max() > 0.1  # measured 0.36 rad/s
     up = _spin_command(PHYSICAL, cfg, 2, 0.0, jerk=(0.0, 0.0, 0.5))
     np.testing.assert_allclose(up, rest, rtol=1e-12, atol=1e-9)
     off = SpinConfig(tilt_max=0.03, feedforward=False)
