@@ -446,10 +446,11 @@ def _spin_command(v, cfg, lost, e, ez=0.0, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0
     """Rotor commands [rad/s] on the first tick of spin_control at the relaxed hover (its
     attitude and rates), with a position error e [m] along (0.8, 0.6, 0) in the earth frame
     and ez [m] along z; the vehicle and the path both at velocity vel [m/s], the path's
-    acceleration acc [m/s^2] and jerk [m/s^3] (earth frame); the vertical integrator's state int_z [m s] and
-    the stiffer loop's extra integral int_stiff [m/s^2] (the first tick integrates
-    vertically only with integrate_z). The state after the tick is copied into state. faded:
-    the stiffer loop's scale at 1 on this attitude, as past tilt_max_deg."""
+    acceleration acc [m/s^2] and jerk [m/s^3] (earth frame); the vertical integrator's
+    state int_z [m s] and the stiffer loop's extra integral int_stiff [m/s^2] (the first
+    tick integrates vertically only with integrate_z). The state after the tick is copied
+    into state. faded: the stiffer loop's scale at 1 on this attitude, as past
+    tilt_max_deg."""
     from quadftc.control.spinning import (
         N_SPIN_STATE,
         S_INT_Z,
