@@ -77,7 +77,7 @@ def test_packed_lag_is_the_steady_spins(lost):
     assert abs(d.r) == pytest.approx(S.flown_spin(PHYSICAL, lost, cfg)[0], abs=1.0)
     lag = S.pack_spin(PHYSICAL, cfg)[S.S_BLOCKS + (lost - 1) * S.N_BLOCK + S.B_LAG]
     assert lag == pytest.approx(S.direction_lag(d, k), rel=1e-12)
-    assert lag == S.steady_lag(PHYSICAL, lost, cfg, rs, points, K)
+    assert lag == S.steady_lag(S.flown_spin(PHYSICAL, lost, cfg)[0], rs, points, K)
     assert lag == pytest.approx(0.162, abs=0.001)  # measured 0.162 s on every motor
 
 
@@ -87,11 +87,12 @@ def test_feedforward_is_packed_as_configured():
 
 
 def test_a_lag_past_the_limit_is_not_fed_forward(monkeypatch):
-    cfg = SpinConfig()
+    r = S.flown_spin(PHYSICAL, 1, SpinConfig())[0]
     _, _, rs, points, K = _steady_design(PHYSICAL)
-    assert S.steady_lag(PHYSICAL, 1, cfg, rs, points, K) > 0.1
+    assert S.steady_lag(r, rs, points, K) > 0.1
+    assert S.steady_lag(np.nan, rs, points, K) == 0.0  # a spin that does not settle
     monkeypatch.setattr(S, "LAG_MAX_S", 0.1)  # below physical's 0.162 s
-    assert S.steady_lag(PHYSICAL, 1, cfg, rs, points, K) == 0.0
+    assert S.steady_lag(r, rs, points, K) == 0.0
 
 
 def _steady_errors(v, path, on):

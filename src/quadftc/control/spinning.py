@@ -974,13 +974,11 @@ def direction_lag(d: DesignPoint, k: np.ndarray) -> float:
     return float(0.5 * (resp[0, 0] + resp[1, 1]))
 
 
-def steady_lag(v: Vehicle, lost: int, cfg: SpinConfig, rs: np.ndarray, points: list,
-               K: np.ndarray) -> float:
+def steady_lag(r: float, rs: np.ndarray, points: list, K: np.ndarray) -> float:
     """`direction_lag` [s] of the table (rs, points, K of `_tables`) at its grid spin
-    nearest the spin it settles at (`flown_spin`); 0 where it does not settle, or where the
-    loop there is not stable or the lag is past LAG_MAX_S (a + tau j is a first-order
-    prediction)."""
-    r = flown_spin(v, lost, cfg)[0]
+    nearest r, the |spin| [rad/s] it settles at (`flown_spin`); 0 where it does not settle
+    (r nan), or where the loop there is not stable or the lag is past LAG_MAX_S (a + tau j
+    is a first-order prediction)."""
     if not np.isfinite(r):
         return 0.0
     i = int(np.argmin(np.abs(np.abs(rs) - r)))
@@ -1503,23 +1501,25 @@ def _design(model: Vehicle, cfg: SpinConfig) -> np.ndarray:
     for lost in range(1, N_ROTORS + 1):
         w = trap_rate(model, lost, cfg)
         out[S_TRAP + lost - 1] = TRAP_LATCH * w if np.isfinite(w) else 0.0
-        _pack_block(out, model, lost, cfg, S_BLOCKS + (lost - 1) * N_BLOCK, None)
+        r = flown_spin(model, lost, cfg)[0]  # where the plain tables settle: both blocks' lag
+        _pack_block(out, model, lost, cfg, S_BLOCKS + (lost - 1) * N_BLOCK, None, r)
         if np.isfinite(w):
             _pack_block(out, model, lost, cfg, S_BLOCKS + N_RAISED + (lost - 1) * N_BLOCK,
-                        _raise(model, lost, cfg))
+                        _raise(model, lost, cfg), r)
     return out
 
 
 def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, base: int,
-                raised: Raise | None) -> None:
+                raised: Raise | None, r_flown: float) -> None:
     """One lost rotor's tables into out[base:base + N_BLOCK]: with the raised rate weight
-    over the trap window (`rate_weight`, `trap_window`) or without."""
+    over the trap window (`rate_weight`, `trap_window`) or without; r_flown the |spin|
+    [rad/s] the plain tables settle at (`flown_spin`), where the axis's lag is taken."""
     rs, points, K, dK, own = _tables(model, lost, cfg, raised)
     hy = hypotheses(model, lost, cfg, rs, points, K, own, raised)
     out[base + B_R0] = rs[0]
     out[base + B_STEP] = rs[1] - rs[0]
     out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
-    out[base + B_LAG] = steady_lag(model, lost, cfg, rs, points, K)
+    out[base + B_LAG] = steady_lag(r_flown, rs, points, K)
     out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
     # pair_only's gains and share: designed only when it flies (both read only if beta > 0)
     r_pair = pair_only_spin(model, lost, cfg) if cfg.pair_only else 0.0
