@@ -77,7 +77,8 @@ def test_packed_lag_is_the_steady_spins(lost):
     assert abs(d.r) == pytest.approx(S.flown_spin(PHYSICAL, lost, cfg)[0], abs=1.0)
     lag = S.pack_spin(PHYSICAL, cfg)[S.S_BLOCKS + (lost - 1) * S.N_BLOCK + S.B_LAG]
     assert lag == pytest.approx(S.direction_lag(d, k), rel=1e-12)
-    assert lag == S.steady_lag(S.flown_spin(PHYSICAL, lost, cfg)[0], rs, points, K)
+    assert lag == S.steady_lag(S.flown_spin(PHYSICAL, lost, cfg)[0], rs, points, K,
+                               S.lag_limit(cfg))
     assert lag == pytest.approx(0.162, abs=0.001)  # measured 0.162 s on every motor
 
 
@@ -86,13 +87,23 @@ def test_feedforward_is_packed_as_configured():
     assert S.pack_spin(PHYSICAL, SpinConfig(feedforward=False))[S.S_FEEDFORWARD] == 0.0
 
 
-def test_a_lag_past_the_limit_is_not_fed_forward(monkeypatch):
+def test_a_lag_past_the_limit_is_not_fed_forward():
     r = S.flown_spin(PHYSICAL, 1, SpinConfig())[0]
     _, _, rs, points, K = _steady_design(PHYSICAL)
-    assert S.steady_lag(r, rs, points, K) > 0.1
-    assert S.steady_lag(np.nan, rs, points, K) == 0.0  # a spin that does not settle
-    monkeypatch.setattr(S, "LAG_MAX_S", 0.1)  # below physical's 0.162 s
-    assert S.steady_lag(r, rs, points, K) == 0.0
+    assert S.steady_lag(r, rs, points, K, 1.0) > 0.1
+    assert S.steady_lag(np.nan, rs, points, K, 1.0) == 0.0  # a spin that does not settle
+    assert S.steady_lag(r, rs, points, K, 0.1) == 0.0  # a limit below physical's 0.162 s
+
+
+def test_lag_limit_is_the_position_loops_slowest_time_constant():
+    """Defaults: s^3 + 4.5 s^2 + 6 s + 2.5 = (s + 1)^2 (s + 2.5), 1 s. Without the
+    integrator, s^2 + 4.5 s + 6 has its roots at -2.25 +- 0.97j: 1 / 2.25 s. A loop with
+    roots -10 (kp 300, kd 30, ki 1000: (s + 10)^3) packs no lag for physical's 0.162 s."""
+    assert S.lag_limit(SpinConfig()) == pytest.approx(1.0, rel=1e-9)
+    assert S.lag_limit(SpinConfig(ki=0.0)) == pytest.approx(1 / 2.25, rel=1e-9)
+    fast = SpinConfig(kp=300.0, kd=30.0, ki=1000.0)
+    assert S.lag_limit(fast) == pytest.approx(0.1, rel=1e-4)
+    assert S.pack_spin(PHYSICAL, fast)[S.S_BLOCKS + S.B_LAG] == 0.0
 
 
 def _steady_errors(v, path, on):

@@ -486,7 +486,6 @@ POS_KP, POS_KD = 6.0, 4.5  # the position PID's default kp [1/s^2] and kd [1/s]
 # The vertical loop's roots over the horizontal's: PX4's vertical over horizontal velocity
 # gain, MPC_Z_VEL_P / MPC_XY_VEL_P = 0.2 / 0.09 = 2.2, rounded down (docs/spinning-flight.md 3)
 VERTICAL_SCALE = 2.0
-LAG_MAX_S = 1.0  # the largest axis lag [s] fed forward (`steady_lag`)
 
 
 def double_root_ki(kp: float, kd: float) -> float:
@@ -958,11 +957,8 @@ def direction_lag(d: DesignPoint, k: np.ndarray) -> float:
     n_des' enters e' (`design_point`) as an input turning at the spin w_n = w . n; with
     J the quarter turn about n, that input is Re{(I + jJ) c e^(j w_n t)} and the error
     Re{C (j w_n - A_cl)^-1 E (I + jJ)} c (E the e rows, A_cl = A - B k)."""
-    m, n = d.m, 4 + d.m
-    gains = np.zeros((m, n))
-    gains[:, :4] = k[:m, :4]
-    gains[:, 4:] = k[:m, 4:4 + m]
-    a_cl = d.A - d.B @ gains
+    n = 4 + d.m
+    a_cl = d.A - d.B @ k[:d.m, :n]  # K's rows: (dp, dq, e1, e2) then the d.m inputs' own
     if np.linalg.eigvals(a_cl).real.max() >= 0.0:
         return np.inf
     w_n = float(np.asarray(d.hover.rates) @ d.axis)
@@ -974,16 +970,27 @@ def direction_lag(d: DesignPoint, k: np.ndarray) -> float:
     return float(0.5 * (resp[0, 0] + resp[1, 1]))
 
 
-def steady_lag(r: float, rs: np.ndarray, points: list, K: np.ndarray) -> float:
+def lag_limit(cfg: SpinConfig) -> float:
+    """The largest axis lag [s] fed forward: one time constant of the position loop's
+    slowest root (of its PD part where ki = 0). The attitude loop serves the position loop;
+    lagging more than the latter's own time constant, it is no small correction, and
+    a + tau j (a first-order prediction) is not fed forward. 1 s for the defaults."""
+    ki = cfg.integral_gain
+    rate = (loop_rate(cfg.kp, cfg.kd, ki) if ki > 0.0
+            else -float(np.max(np.roots([1.0, cfg.kd, cfg.kp]).real)))
+    return 1.0 / rate if rate > 0.0 else np.inf
+
+
+def steady_lag(r: float, rs: np.ndarray, points: list, K: np.ndarray, limit: float) -> float:
     """`direction_lag` [s] of the table (rs, points, K of `_tables`) at its grid spin
     nearest r, the |spin| [rad/s] it settles at (`flown_spin`); 0 where it does not settle
-    (r nan), or where the loop there is not stable or the lag is past LAG_MAX_S (a + tau j
-    is a first-order prediction)."""
+    (r nan), or where the loop there is not stable or the lag is past limit [s]
+    (`lag_limit`)."""
     if not np.isfinite(r):
         return 0.0
     i = int(np.argmin(np.abs(np.abs(rs) - r)))
     tau = direction_lag(points[i], K[i])
-    return tau if 0.0 <= tau <= LAG_MAX_S else 0.0
+    return tau if 0.0 <= tau <= limit else 0.0
 
 
 def differential_authority(v: Vehicle, lost: int, d: DesignPoint) -> float:
@@ -1519,7 +1526,7 @@ def _pack_block(out: np.ndarray, model: Vehicle, lost: int, cfg: SpinConfig, bas
     out[base + B_R0] = rs[0]
     out[base + B_STEP] = rs[1] - rs[0]
     out[base + B_TOP] = float(np.abs(rs[hy.band]).max()) if hy.band.any() else 0.0
-    out[base + B_LAG] = steady_lag(r_flown, rs, points, K)
+    out[base + B_LAG] = steady_lag(r_flown, rs, points, K, lag_limit(cfg))
     out[base + B_BASIS:base + B_ROWS] = input_basis(model, lost).ravel()
     # pair_only's gains and share: designed only when it flies (both read only if beta > 0)
     r_pair = pair_only_spin(model, lost, cfg) if cfg.pair_only else 0.0
