@@ -461,6 +461,11 @@ def _cmd_run(a: argparse.Namespace) -> int:
     _say(f"quadftc run: {status}; {det}; wall {m['wall_time_s'] * 1e3:.1f} ms -> {out}")
     lost_after_fault = (m["crashed"] and m["fault_time_s"] is not None
                         and m["crash_time_s"] >= m["fault_time_s"])
+    lost_before_fault = m["crashed"] and not lost_after_fault
+    from .paths import CsvPath, noise_hint
+
+    if lost_before_fault and isinstance(scn.path, CsvPath):
+        _say(f"quadftc run: hint: {noise_hint(scn.path)}")
     if lost_after_fault and scn.scheme != "spin":
         _say(f"quadftc run: hint: --controller {scn.scheme} is {CONTROLLERS[scn.scheme]}; "
              "--controller spin is quadftc's controller for flying on after a rotor is lost "

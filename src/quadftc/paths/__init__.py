@@ -48,7 +48,10 @@ THRUST_USE = 0.9  # a path may ask for at most this fraction of the rotors' thru
 CHECK_HZ = 100.0  # feasibility is checked on samples at this rate
 
 
-def parse_path_toml(text: str, where: str = "path: ") -> PathSpec:
+def parse_path_toml(text: str, where: str = "path: ", base: Path | None = None) -> PathSpec:
+    """A path family from TOML text (`type` and its keys). `type = "csv"` names a CSV file
+    (`file`, relative to base, the TOML file's folder) with CsvPath's other keys
+    (climb_s, noise_m, yaw_noise_rad)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -56,9 +59,25 @@ def parse_path_toml(text: str, where: str = "path: ") -> PathSpec:
     kind = data.get("type")
     if kind is None:
         raise InputError(f"{where}missing key 'type' (one of {', '.join(PATH_NAMES)})")
+    if kind == "csv":
+        return _csv_from_toml(data, where, base)
     if not isinstance(kind, str) or kind not in FAMILIES:
-        raise InputError(f"{where}key 'type' must be one of {', '.join(FAMILIES)}, got {kind!r}")
+        raise InputError(f"{where}key 'type' must be one of {', '.join([*FAMILIES, 'csv'])}, "
+                         f"got {kind!r}")
     return cast(PathSpec, validate(FAMILIES[kind], data, where))
+
+
+def _csv_from_toml(data: dict[str, object], where: str, base: Path | None) -> CsvPath:
+    for key in ("samples", "name"):
+        if key in data:
+            raise InputError(f"{where}unknown key '{key}' (a CSV path's samples come from "
+                             f"key 'file')")
+    file = data.pop("file", None)
+    if not isinstance(file, str) or not file.lower().endswith(".csv"):
+        raise InputError(f"{where}key 'file' must name a .csv file, got {file!r}")
+    target = Path(file) if base is None else base / file
+    spec = cast(CsvPath, _read_path(target, file))  # a .csv file gives a CsvPath
+    return validate(CsvPath, {**data, "name": spec.name, "samples": spec.samples}, where)
 
 
 def parse_path_csv(text: str, name: str = "csv", where: str = "path: ") -> CsvPath:
@@ -96,10 +115,14 @@ def load_path(name_or_file: str | Path) -> PathSpec:
     if key in PATH_NAMES:
         return PATH_NAMES[key]
     p = Path(key)
-    suffix = p.suffix.lower()
-    if suffix not in (".toml", ".csv"):
+    if p.suffix.lower() not in (".toml", ".csv"):
         raise InputError(f"path must be one of {', '.join(PATH_NAMES)} or a .toml or .csv "
                          f"file, got {key!r}")
+    return _read_path(p, key)
+
+
+def _read_path(p: Path, key: str) -> PathSpec:
+    suffix = p.suffix.lower()
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -108,7 +131,7 @@ def load_path(name_or_file: str | Path) -> PathSpec:
         raise InputError(f"cannot read path file {key!r}: {e.strerror}") from None
     where = f"path file {key}: "
     if suffix == ".toml":
-        return parse_path_toml(text, where)
+        return parse_path_toml(text, where, p.parent)
     return parse_path_csv(text, p.name, where)
 
 
@@ -155,7 +178,8 @@ def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
 
 def _rest_hint(path: PathSpec, t: float) -> str:
     """The reason when a CSV path's demand falls in its first or last sample interval: the
-    spline is at rest there, so a file that starts or ends moving must stop in one step."""
+    spline is at rest there, so a file that starts or ends moving must stop in one step.
+    Elsewhere in a file not smoothed, the samples' noise (noise_hint)."""
     if not isinstance(path, CsvPath):
         return ""
     first, last = path.rest_pieces_s
@@ -164,10 +188,22 @@ def _rest_hint(path: PathSpec, t: float) -> str:
         if a - step <= t <= b + step:
             return (f"; that is the file's {row} sample interval, where the path is at rest "
                     f"(docs/paths.md): start and end the file at rest")
-    return ""
+    return f"; {noise_hint(path)}"
+
+
+def noise_hint(path: CsvPath) -> str:
+    """What to do about a CSV path's noise, with the samples' noise estimate."""
+    noise = f"{1e3 * path.noise_estimate_m:.3g} mm of noise"
+    if path.noise_m > 0:
+        return (f"{path.name} is smoothed for {path.noise_m:g} m and its samples' third "
+                f"differences suggest about {noise}: a larger noise_m smooths more "
+                f"(docs/paths.md)")
+    return (f"the spline passes through every sample of {path.name}, whose third "
+            f"differences suggest about {noise}: if the file is recorded, smooth it with "
+            f"noise_m in a path file of type 'csv' (docs/paths.md)")
 
 
 __all__ = ["PATH_NAMES", "REF_YAW", "CirclePath", "CsvPath", "Figure8Path", "HoverPath",
            "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "load_path",
-           "parse_path_csv", "parse_path_toml", "path_table", "reference", "sample_path",
-           "takeoff_point"]
+           "noise_hint", "parse_path_csv", "parse_path_toml", "path_table", "reference",
+           "sample_path", "takeoff_point"]

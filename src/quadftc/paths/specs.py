@@ -239,6 +239,8 @@ MAX_CSV_ROWS = 200_000
 
 
 ON_GROUND_M = 0.05  # a CSV path whose first sample is at most this high starts there
+Noise = Annotated[float, bounds(0.0, 1.0)]  # a recorded path's noise [m]: below a metre
+YawNoise = Annotated[float, bounds(0.0, 3.14159)]  # [rad]: below half a turn
 
 
 @frozen
@@ -246,12 +248,17 @@ class CsvPath:
     """A path from a CSV file (header t,x,y,z and optionally yaw; times increasing), through
     the samples by a quintic spline at rest at both ends. A climb of climb_s [s] from the
     ground is put before the first sample unless that sample is on the ground (z <= ON_GROUND_M);
-    the file's times then count from the end of the climb."""
+    the file's times then count from the end of the climb.
+
+    noise_m [m] and yaw_noise_rad [rad] are the standard deviations of a recorded file's noise
+    on x, y, z and on yaw: where not 0, the samples are first smoothed (`smoothed_samples`)."""
 
     type: Literal["csv"] = "csv"
     name: str = "csv"
     samples: tuple[tuple[float, ...], ...] = ()
     climb_s: Climb = PAPER_CLIMB_S
+    noise_m: Noise = 0.0
+    yaw_noise_rad: YawNoise = 0.0
 
     def __post_init__(self) -> None:
         if not 4 <= len(self.samples) <= MAX_CSV_ROWS:
@@ -277,7 +284,8 @@ class CsvPath:
 
     @property
     def label(self) -> str:
-        return f"csv {self.name}"
+        smooth = f", smoothed for {self.noise_m:g} m" if self.noise_m > 0 else ""
+        return f"csv {self.name}{smooth}"
 
     @property
     def on_ground(self) -> bool:
@@ -296,6 +304,42 @@ class CsvPath:
         t = [self.start_s + row[0] - self.samples[0][0] for row in self.samples]
         return (t[0], t[1]), (t[-2], t[-1])
 
+    @property
+    def noise_estimate_m(self) -> float:
+        """The samples' noise [m] as their third differences show it: for evenly spaced
+        samples of a smooth path with white noise sigma, the third difference is the noise's
+        (variance 20 sigma^2) and a robust spread gives sigma (1.4826 MAD / sqrt(20)); the
+        largest of x, y, z. A path that is not smooth at its sampling rate reads high."""
+        d = np.diff(np.array(self.samples, dtype=float)[:, 1:4], 3, axis=0)
+        mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
+        return float(np.max(1.4826 * mad / np.sqrt(20.0)))
+
+    def smoothed_samples(self) -> np.ndarray:
+        """The samples (n, 5: t, x, y, z, yaw unwrapped; yaw 0 if the file has none), each
+        channel with a noise level sigma > 0 replaced by a smoothing spline's values: quintic,
+        least squares with sum((y - s(t))^2) <= n sigma^2 (FITPACK's rule for a known noise,
+        Dierckx 1993; scipy's UnivariateSpline). z stays at or above the ground."""
+        from scipy.interpolate import UnivariateSpline
+
+        arr = np.array(self.samples, dtype=float)
+        if arr.shape[1] == 5:
+            arr[:, 4] = np.unwrap(arr[:, 4])
+        else:
+            arr = np.column_stack([arr, np.zeros(len(arr))])
+        t = arr[:, 0]
+        # Mirrored about both ends, so that the fit is at rest there as the path is (odd
+        # derivatives zero) and the ends are not left to the noise of the last few samples.
+        tm = np.concatenate([2 * t[0] - t[:0:-1], t, 2 * t[-1] - t[-2::-1]])
+        for ch, sigma in ((1, self.noise_m), (2, self.noise_m), (3, self.noise_m),
+                          (4, self.yaw_noise_rad)):
+            if sigma > 0:
+                y = arr[:, ch]
+                ym = np.concatenate([y[:0:-1], y, y[-2::-1]])
+                fit = UnivariateSpline(tm, ym, k=5, s=len(tm) * sigma ** 2)
+                arr[:, ch] = fit(t)
+        arr[:, 3] = np.maximum(arr[:, 3], 0.0)
+        return arr
+
     def table(self, duration: float) -> np.ndarray:
         return _csv_table(self, duration)
 
@@ -303,14 +347,9 @@ class CsvPath:
 def _csv_table(path: CsvPath, duration: float) -> np.ndarray:
     from scipy.interpolate import PPoly, make_interp_spline
 
-    arr = np.array(path.samples, dtype=float)
+    arr = path.smoothed_samples()
     t = arr[:, 0] - arr[0, 0]
     ys = arr[:, 1:]
-    if ys.shape[1] == 4:
-        ys = ys.copy()
-        ys[:, 3] = np.unwrap(ys[:, 3])
-    else:
-        ys = np.column_stack([ys, np.zeros(len(t))])
     rest = [(1, np.zeros(ys.shape[1])), (2, np.zeros(ys.shape[1]))]
     spl = make_interp_spline(t, ys, k=5, bc_type=(rest, rest))
     per_channel = [PPoly.from_spline((spl.t, spl.c[:, ch], spl.k)) for ch in range(N_CH)]

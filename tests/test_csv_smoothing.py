@@ -1,0 +1,208 @@
+"""Recorded CSV paths: the noise estimate, the smoothing spline (noise_m, yaw_noise_rad), the
+'csv' path file, and flights through a noisy file with and without smoothing.
+
+The clean path: a loop of 1.5 m in 40 s, sampled at 10 Hz, at rest at both ends (quintic
+smoothstep). Tolerances come from seeds 0-9 at 0.5, 1 and 2 mm (docs/paths.md): the smoothed
+path's RMS distance from the clean one was 0.33-0.92 sigma, the raw spline's 1.15-1.51 sigma;
+the smoothed path's largest jerk 0.05-1.95 m/s^3, the raw one's 21-266 m/s^3."""
+
+import json
+
+import numpy as np
+import pytest
+
+from quadftc import InputError, load_path
+from quadftc._schema import replace
+from quadftc.cli import main
+from quadftc.paths import CsvPath, parse_path_csv, parse_path_toml, sample_path
+from quadftc.paths.evaluate import REF_JERK, REF_POS, REF_VEL, REF_YAW
+
+T = np.arange(0.0, 40.0 + 1e-9, 0.1)
+_PHI = 2.0 * np.pi * (10 * (T / 40) ** 3 - 15 * (T / 40) ** 4 + 6 * (T / 40) ** 5)
+CLEAN_X, CLEAN_Y = 0.75 * np.sin(_PHI), 0.75 * (1.0 - np.cos(_PHI))
+TS = np.linspace(0.0, 52.0, 26001)  # 10 s climb, 40 s of file, 2 s held
+
+
+def _text(x, y, yaw=None) -> str:
+    if yaw is None:
+        return "t,x,y,z\n" + "\n".join(f"{a:.6f},{b:.9f},{c:.9f},1" for a, b, c in
+                                       zip(T, x, y, strict=True))
+    return "t,x,y,z,yaw\n" + "\n".join(f"{a:.6f},{b:.9f},{c:.9f},1,{d:.9f}" for a, b, c, d in
+                                       zip(T, x, y, yaw, strict=True))
+
+
+def _noisy(sigma: float, seed: int) -> CsvPath:
+    rng = np.random.default_rng(seed)
+    return parse_path_csv(_text(CLEAN_X + rng.normal(0, sigma, len(T)),
+                                CLEAN_Y + rng.normal(0, sigma, len(T))), f"noisy{seed}.csv")
+
+
+def _ref(path):
+    return sample_path(path, 52.0, TS)
+
+
+CLEAN = _ref(parse_path_csv(_text(CLEAN_X, CLEAN_Y)))
+
+
+def _pos_rms(r) -> float:
+    e = np.linalg.norm(r[:, REF_POS:REF_POS + 3] - CLEAN[:, REF_POS:REF_POS + 3], axis=1)
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def _max_jerk(r) -> float:
+    return float(np.linalg.norm(r[:, REF_JERK:REF_JERK + 3], axis=1).max())
+
+
+@pytest.mark.parametrize("sigma", [5e-4, 2e-3])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_smoothing_takes_the_noise_out_of_the_jerk_and_stays_on_the_clean_path(sigma, seed):
+    raw = _noisy(sigma, seed)
+    smooth = replace(raw, noise_m=sigma)
+    r_raw, r_smooth = _ref(raw), _ref(smooth)
+    assert _max_jerk(r_raw) > 20.0  # what the noise asks for through every sample
+    assert _max_jerk(r_smooth) < 2.5  # the clean loop asks 0.05 m/s^3
+    assert _pos_rms(r_raw) > 1.1 * sigma
+    assert _pos_rms(r_smooth) < 1.0 * sigma
+
+
+def test_smoothed_path_is_at_rest_at_both_ends_of_the_file():
+    r = sample_path(replace(_noisy(2e-3, 0), noise_m=2e-3), 52.0, np.array([10.0, 50.0]))
+    np.testing.assert_allclose(r[:, REF_VEL:REF_VEL + 3], 0.0, atol=1e-12)
+    # Without the ends mirrored, the fit's ends follow the last few samples' noise and the
+    # spline stops them within one interval: 20-50 m/s^3 there (measured).
+    ends = (TS >= 9.99) & (TS <= 10.3) | (TS >= 49.7) & (TS <= 50.01)
+    assert _max_jerk(_ref(replace(_noisy(2e-3, 0), noise_m=2e-3))[ends]) < 2.5
+
+
+def test_zero_noise_leaves_the_spline_through_every_sample():
+    raw = _noisy(1e-3, 0)
+    np.testing.assert_array_equal(raw.smoothed_samples()[:, :4], np.array(raw.samples))
+    assert replace(raw, noise_m=0.0) == raw and raw.label == "csv noisy0.csv"
+    assert replace(raw, noise_m=1e-3).label == "csv noisy0.csv, smoothed for 0.001 m"
+
+
+def test_smoothing_takes_z_with_x_and_y_and_keeps_it_above_the_ground():
+    """A file recorded from the ground: z climbs 0 -> 1 m by a quintic smoothstep from 5 s to
+    15 s, with 1 mm of noise (folded above 0). Smoothed z is nearer the clean climb than the
+    samples are, and never below the ground."""
+    rng = np.random.default_rng(3)
+    u = np.clip((T - 5.0) / 10.0, 0.0, 1.0)
+    clean = 10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5
+    z = np.abs(clean + rng.normal(0, 1e-3, len(T)))
+    z[0] = 0.0
+    text = "t,x,y,z\n" + "\n".join(f"{a:.6f},0,0,{c:.9f}" for a, c in zip(T, z, strict=True))
+    path = replace(parse_path_csv(text), noise_m=1e-3)
+    assert path.on_ground
+    smooth = path.smoothed_samples()[:, 3]
+    assert smooth.min() >= 0.0
+    assert np.sqrt(np.mean((smooth - clean) ** 2)) < 0.6 * np.sqrt(np.mean((z - clean) ** 2))
+
+
+def test_yaw_noise_is_smoothed_on_its_own_and_only_with_yaw_noise_rad():
+    rng = np.random.default_rng(4)
+    clean_yaw = 0.5 * _PHI
+    noisy = parse_path_csv(_text(CLEAN_X, CLEAN_Y, clean_yaw + rng.normal(0, 0.01, len(T))))
+    pos_only = replace(noisy, noise_m=1e-3)
+    both = replace(noisy, noise_m=1e-3, yaw_noise_rad=0.01)
+    ts = T[5:-5] + 10.0
+    truth = clean_yaw[5:-5]
+    raw_err = np.abs(sample_path(pos_only, 52.0, ts)[:, REF_YAW] - truth)
+    err = np.abs(sample_path(both, 52.0, ts)[:, REF_YAW] - truth)
+    assert raw_err.max() == pytest.approx(np.abs(noisy.smoothed_samples()[5:-5, 4]
+                                                 - truth).max(), rel=1e-6)
+    assert np.sqrt(np.mean(err ** 2)) < 0.5 * np.sqrt(np.mean(raw_err ** 2))
+
+
+@pytest.mark.parametrize("sigma", [1e-4, 1e-3, 5e-3])
+def test_noise_estimate_reads_the_samples_noise(sigma):
+    """Seeds 0-9 gave 0.95-1.13 sigma for the largest of x and y (z is constant)."""
+    for seed in range(3):
+        assert 0.85 * sigma < _noisy(sigma, seed).noise_estimate_m < 1.25 * sigma
+    # The clean loop's own third differences (jerk up to 0.05 m/s^3, times 0.1^3 s^3) read
+    # 1.6e-6 m: the estimate's floor for this file.
+    assert parse_path_csv(_text(CLEAN_X, CLEAN_Y)).noise_estimate_m < 2e-6
+
+
+def test_csv_path_file_reads_its_samples_relative_to_itself(tmp_path):
+    raw = _noisy(1e-3, 0)
+    (tmp_path / "rec").mkdir()
+    (tmp_path / "rec" / "loop.csv").write_text(_text(*np.array(raw.samples)[:, 1:3].T))
+    f = tmp_path / "rec" / "smooth.toml"
+    f.write_text('type = "csv"\nfile = "loop.csv"\nnoise_m = 0.001\nclimb_s = 12\n')
+    got = load_path(str(f))
+    assert isinstance(got, CsvPath) and got.noise_m == 1e-3 and got.climb_s == 12.0
+    assert got.name == "loop.csv"
+    np.testing.assert_allclose(np.array(got.samples), np.array(raw.samples), atol=1e-9)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ('type = "csv"\n', "key 'file' must name a .csv file, got None"),
+    ('type = "csv"\nfile = "a.toml"\n', "key 'file' must name a .csv file, got 'a.toml'"),
+    ('type = "csv"\nfile = "missing.csv"\n', "cannot read path file 'missing.csv'"),
+    ('type = "csv"\nfile = "ok.csv"\nnoise_m = -0.001\n', "key 'noise_m'.*-0.001"),
+    ('type = "csv"\nfile = "ok.csv"\nnoise_m = 2\n', "key 'noise_m'.*2"),
+    ('type = "csv"\nfile = "ok.csv"\nyaw_noise_rad = 4\n', "key 'yaw_noise_rad'.*4"),
+    ('type = "csv"\nfile = "ok.csv"\nsamples = []\n', "unknown key 'samples'"),
+    ('type = "csv"\nfile = "ok.csv"\nsmoothing = 1\n', "unknown key 'smoothing'"),
+])
+def test_csv_path_file_errors_name_the_key_and_value(tmp_path, text, needle):
+    (tmp_path / "ok.csv").write_text(_text(CLEAN_X, CLEAN_Y))
+    with pytest.raises(InputError, match=needle):
+        parse_path_toml(text, base=tmp_path)
+
+
+def _fly(tmp_path, path_file, name, capsys):
+    out = tmp_path / name
+    rc = main(["run", "--vehicle", "x450", "--controller", "aftc", "--fault-motor", "none",
+               "--duration", "52", "--path", str(path_file), "--no-figures", "--out", str(out)])
+    assert rc == 0
+    return json.loads((out / "metrics.json").read_text()), capsys.readouterr().out
+
+
+def test_a_noisy_recorded_path_flips_the_mssc_and_flies_once_smoothed(tmp_path, capsys):
+    """2 mm of noise at 10 Hz asks 86-266 m/s^3 of jerk, which the MSSC's tracking form
+    follows (docs/paths.md): the x450 flips within 2 s of the file's start. Smoothed for
+    2 mm it flies the loop; the crash's hint gives the noise estimate and the key."""
+    raw = _noisy(2e-3, 0)
+    (tmp_path / "loop.csv").write_text(_text(*np.array(raw.samples)[:, 1:3].T))
+    (tmp_path / "loop.toml").write_text('type = "csv"\nfile = "loop.csv"\nnoise_m = 0.002\n')
+    m_raw, said = _fly(tmp_path, tmp_path / "loop.csv", "raw", capsys)
+    assert m_raw["crashed"] and 10.0 < m_raw["flip_time_s"] < 12.0
+    assert "2.27 mm of noise" in said and "noise_m" in said
+    m, said = _fly(tmp_path, tmp_path / "loop.toml", "smooth", capsys)
+    assert not m["crashed"] and m["flip_time_s"] is None and "hint" not in said
+    assert m["rmse_pre_fault_m"] < 0.05
+
+
+def test_the_check_refuses_a_noisy_file_with_the_noise_estimate_and_passes_it_smoothed():
+    from quadftc import preset
+    from quadftc.paths import check_feasible
+
+    raw = _noisy(5e-3, 0)  # 40 deg of tilt asked inside the file
+    with pytest.raises(InputError, match=r"deg of tilt at t = .*suggest about 5\.[0-9]+ mm "
+                                         r"of noise: if the file is recorded.*noise_m"):
+        check_feasible(raw, preset("x450"), 52.0)
+    with pytest.raises(InputError, match=r"smoothed for 1e-05 m .*5\.[0-9]+ mm of noise: a "
+                                         r"larger noise_m"):
+        check_feasible(replace(raw, noise_m=1e-5), preset("x450"), 52.0)
+    check_feasible(replace(raw, noise_m=5e-3), preset("x450"), 52.0)
+
+
+def test_a_run_lost_on_a_barely_smoothed_file_says_to_smooth_more(tmp_path, capsys):
+    raw = _noisy(2e-3, 0)
+    (tmp_path / "loop.csv").write_text(_text(*np.array(raw.samples)[:, 1:3].T))
+    (tmp_path / "loop.toml").write_text('type = "csv"\nfile = "loop.csv"\nnoise_m = 1e-5\n')
+    m, said = _fly(tmp_path, tmp_path / "loop.toml", "tiny", capsys)
+    assert m["crashed"]
+    assert "smoothed for 1e-05 m" in said and "a larger noise_m smooths more" in said
+
+
+def test_a_run_lost_after_a_fault_gets_no_noise_hint(tmp_path, capsys):
+    (tmp_path / "loop.csv").write_text(_text(CLEAN_X, CLEAN_Y))
+    out = tmp_path / "f"
+    rc = main(["run", "--vehicle", "x450", "--controller", "aftc", "--fault-motor", "1",
+               "--fault-time", "20", "--duration", "30", "--path", str(tmp_path / "loop.csv"),
+               "--no-figures", "--out", str(out)])
+    said = capsys.readouterr().out
+    assert rc == 0 and json.loads((out / "metrics.json").read_text())["crashed"]
+    assert "noise" not in said and "--controller spin" in said
