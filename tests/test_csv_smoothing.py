@@ -3,8 +3,8 @@
 
 The clean path: a loop of 1.5 m in 40 s, sampled at 10 Hz, at rest at both ends (quintic
 smoothstep). Tolerances come from seeds 0-9 at 0.5, 1 and 2 mm (docs/paths.md): the smoothed
-path's RMS distance from the clean one was 0.33-0.92 sigma, the raw spline's 1.15-1.51 sigma;
-the smoothed path's largest jerk 0.05-1.95 m/s^3, the raw one's 21-266 m/s^3."""
+path's RMS distance from the clean one was 0.25-0.67 sigma, the raw spline's 1.15-1.51 sigma;
+the smoothed path's largest jerk 0.05 m/s^3 (the clean one's), the raw one's 21-266 m/s^3."""
 
 import json
 
@@ -60,18 +60,27 @@ def test_smoothing_takes_the_noise_out_of_the_jerk_and_stays_on_the_clean_path(s
     smooth = replace(raw, noise_m=sigma)
     r_raw, r_smooth = _ref(raw), _ref(smooth)
     assert _max_jerk(r_raw) > 20.0  # what the noise asks for through every sample
-    assert _max_jerk(r_smooth) < 2.5  # the clean loop asks 0.05 m/s^3
+    assert _max_jerk(r_smooth) < 0.1  # the clean loop asks 0.0525 m/s^3
     assert _pos_rms(r_raw) > 1.1 * sigma
-    assert _pos_rms(r_smooth) < 1.0 * sigma
+    assert _pos_rms(r_smooth) < 0.8 * sigma
 
 
 def test_smoothed_path_is_at_rest_at_both_ends_of_the_file():
-    r = sample_path(replace(_noisy(2e-3, 0), noise_m=2e-3), 52.0, np.array([10.0, 50.0]))
+    """The fit itself is at rest at the ends, so the spline through its values has nothing
+    to stop there. At 100 Hz with 1 mm of noise, FITPACK's own fit (free ends, on the
+    samples mirrored about the ends) left 34 m/s^3 in the first 10 ms interval (measured)."""
+    t = np.arange(0.0, 40.0 + 1e-9, 0.01)
+    phi = 2.0 * np.pi * (10 * (t / 40) ** 3 - 15 * (t / 40) ** 4 + 6 * (t / 40) ** 5)
+    rng = np.random.default_rng(0)
+    x = 0.75 * np.sin(phi) + rng.normal(0, 1e-3, len(t))
+    y = 0.75 * (1.0 - np.cos(phi)) + rng.normal(0, 1e-3, len(t))
+    text = "t,x,y,z\n" + "\n".join(f"{a:.6f},{b:.9f},{c:.9f},1" for a, b, c in
+                                    zip(t, x, y, strict=True))
+    path = replace(parse_path_csv(text), noise_m=1e-3)
+    r = sample_path(path, 52.0, np.array([10.0, 50.0]))
     np.testing.assert_allclose(r[:, REF_VEL:REF_VEL + 3], 0.0, atol=1e-12)
-    # Without the ends mirrored, the fit's ends follow the last few samples' noise and the
-    # spline stops them within one interval: 20-50 m/s^3 there (measured).
     ends = (TS >= 9.99) & (TS <= 10.3) | (TS >= 49.7) & (TS <= 50.01)
-    assert _max_jerk(_ref(replace(_noisy(2e-3, 0), noise_m=2e-3))[ends]) < 2.5
+    assert _max_jerk(_ref(path)[ends]) < 0.1
 
 
 def test_zero_noise_leaves_the_spline_through_every_sample():
@@ -82,19 +91,22 @@ def test_zero_noise_leaves_the_spline_through_every_sample():
 
 
 def test_smoothing_takes_z_with_x_and_y_and_keeps_it_above_the_ground():
-    """A file recorded from the ground: z climbs 0 -> 1 m by a quintic smoothstep from 5 s to
-    15 s, with 1 mm of noise (folded above 0). Smoothed z is nearer the clean climb than the
-    samples are, and never below the ground."""
-    rng = np.random.default_rng(3)
-    u = np.clip((T - 5.0) / 10.0, 0.0, 1.0)
+    """A file recorded from the ground: z climbs 0 -> 1 m by a quintic smoothstep in 10 s, with
+    1 mm of noise where it is above 1 cm. Smoothed z is nearer the clean climb than the
+    samples are (seeds 0-4: 0.21-0.41 mm against 0.98-1.03 mm), and the fit, which dips
+    0.24 mm below the ground near the start for this seed, is clipped there."""
+    from quadftc.paths.specs import smooth_at_rest
+
+    rng = np.random.default_rng(0)
+    u = np.clip(T / 10.0, 0.0, 1.0)
     clean = 10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5
-    z = np.abs(clean + rng.normal(0, 1e-3, len(T)))
-    z[0] = 0.0
+    z = clean + np.where(clean > 0.01, rng.normal(0, 1e-3, len(T)), 0.0)
     text = "t,x,y,z\n" + "\n".join(f"{a:.6f},0,0,{c:.9f}" for a, c in zip(T, z, strict=True))
     path = replace(parse_path_csv(text), noise_m=1e-3)
     assert path.on_ground
+    assert smooth_at_rest(T, np.array(path.samples)[:, 3], 1e-3).min() < -1e-4
     smooth = path.smoothed_samples()[:, 3]
-    assert smooth.min() >= 0.0
+    assert smooth.min() == 0.0
     assert np.sqrt(np.mean((smooth - clean) ** 2)) < 0.6 * np.sqrt(np.mean((z - clean) ** 2))
 
 
@@ -206,3 +218,17 @@ def test_a_run_lost_after_a_fault_gets_no_noise_hint(tmp_path, capsys):
     said = capsys.readouterr().out
     assert rc == 0 and json.loads((out / "metrics.json").read_text())["crashed"]
     assert "noise" not in said and "--controller spin" in said
+
+
+@pytest.mark.parametrize("rows", [4, 5, 6])
+def test_a_short_file_smooths_to_a_path_at_rest(rows):
+    """Four or five samples are too few for FITPACK's quintic: one quintic from rest to rest
+    is fitted to them; six get FITPACK's knots."""
+    t = np.arange(rows, dtype=float)
+    text = "t,x,y,z\n" + "\n".join(f"{a},{0.1 * a + 0.01 * (-1) ** a},0,1" for a in t)
+    path = replace(parse_path_csv(text), noise_m=0.01)
+    smooth = path.smoothed_samples()
+    assert np.all(np.isfinite(smooth))
+    assert np.sqrt(np.mean((smooth[:, 1] - np.array(path.samples)[:, 1]) ** 2)) < 0.05
+    r = sample_path(path, 30.0, np.array([10.0, 10.0 + t[-1]]))
+    np.testing.assert_allclose(r[:, REF_VEL:REF_VEL + 3], 0.0, atol=1e-12)

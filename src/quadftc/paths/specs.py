@@ -316,32 +316,49 @@ class CsvPath:
 
     def smoothed_samples(self) -> np.ndarray:
         """The samples (n, 5: t, x, y, z, yaw unwrapped; yaw 0 if the file has none), each
-        channel with a noise level sigma > 0 replaced by a smoothing spline's values: quintic,
-        least squares with sum((y - s(t))^2) <= n sigma^2 (FITPACK's rule for a known noise,
-        Dierckx 1993; scipy's UnivariateSpline). z stays at or above the ground."""
-        from scipy.interpolate import UnivariateSpline
-
+        channel with a noise level sigma > 0 replaced by its values on `smooth_at_rest`.
+        z stays at or above the ground."""
         arr = np.array(self.samples, dtype=float)
         if arr.shape[1] == 5:
             arr[:, 4] = np.unwrap(arr[:, 4])
         else:
             arr = np.column_stack([arr, np.zeros(len(arr))])
-        t = arr[:, 0]
-        # Mirrored about both ends, so that the fit is at rest there as the path is (odd
-        # derivatives zero) and the ends are not left to the noise of the last few samples.
-        tm = np.concatenate([2 * t[0] - t[:0:-1], t, 2 * t[-1] - t[-2::-1]])
         for ch, sigma in ((1, self.noise_m), (2, self.noise_m), (3, self.noise_m),
                           (4, self.yaw_noise_rad)):
             if sigma > 0:
-                y = arr[:, ch]
-                ym = np.concatenate([y[:0:-1], y, y[-2::-1]])
-                fit = UnivariateSpline(tm, ym, k=5, s=len(tm) * sigma ** 2)
-                arr[:, ch] = fit(t)
+                arr[:, ch] = smooth_at_rest(arr[:, 0], arr[:, ch], sigma)
         arr[:, 3] = np.maximum(arr[:, 3], 0.0)
         return arr
 
     def table(self, duration: float) -> np.ndarray:
         return _csv_table(self, duration)
+
+
+def smooth_at_rest(t: np.ndarray, y: np.ndarray, sigma: float) -> np.ndarray:
+    """y's values at t [s] on a quintic least-squares spline at rest at both ends (velocity
+    and acceleration zero), for white noise of standard deviation sigma on y.
+
+    The knots are FITPACK's for sum((y - s(t))^2) <= n sigma^2 (its rule for a known noise
+    level; Dierckx 1993, scipy's UnivariateSpline). On those knots, the fit at rest: a
+    clamped B-spline's velocity and acceleration at an end are zero exactly when its first
+    (last) three coefficients are equal, so those are one unknown. (FITPACK's own fit is
+    free at the ends and follows the last few samples' noise there.)"""
+    from scipy import sparse
+    from scipy.interpolate import BSpline, UnivariateSpline
+    from scipy.sparse.linalg import spsolve
+
+    inner = np.zeros(0)  # 4 or 5 samples: one quintic from rest to rest
+    if len(t) > 5:
+        knots = UnivariateSpline(t, y, k=5, s=len(t) * sigma ** 2).get_knots()
+        inner = knots[(knots > t[0]) & (knots < t[-1])]
+    tv = np.concatenate([np.full(6, t[0]), inner, np.full(6, t[-1])])
+    basis = BSpline.design_matrix(t, tv, 5).tocsc()
+    m = basis.shape[1]
+    col = np.concatenate([[0, 0, 0], np.arange(1, m - 5), [m - 5] * 3])  # ends joined
+    join = sparse.csc_matrix((np.ones(m), (np.arange(m), col)), shape=(m, m - 4))
+    a = basis @ join
+    c = spsolve((a.T @ a).tocsc(), a.T @ y)
+    return np.asarray(a @ c)
 
 
 def _csv_table(path: CsvPath, duration: float) -> np.ndarray:
