@@ -61,13 +61,16 @@ class Rotor:
 @frozen
 class ThrottleMap:
     """Throttle to rotor speed, for log replay: sigma = (pwm - pwm_min) / (pwm_max - pwm_min),
-    omega = slope sigma + offset [rad/s] for sigma >= dead_zone, else 0 (motor stopped)."""
+    omega = slope sigma + offset [rad/s] for sigma >= dead_zone, else 0 (motor stopped).
+    thrust_model_factor: PX4's THR_MDL_FAC, how its normalised motor commands
+    (actuator_motors) become the output signal sigma."""
 
     slope_rad_s: Annotated[float, bounds(gt=0.0, le=1e5)]
     offset_rad_s: Annotated[float, bounds(-1e4, 1e4)] = 0.0
     dead_zone: Annotated[float, bounds(0.0, 0.99)] = 0.0
     pwm_min: Annotated[float, bounds(0.0, 1e5)] = 1000.0
     pwm_max: Annotated[float, bounds(0.0, 1e5)] = 2000.0
+    thrust_model_factor: Annotated[float, bounds(0.0, 1.0)] = 0.0
 
     def __post_init__(self) -> None:
         if not self.pwm_max > self.pwm_min:
@@ -77,8 +80,28 @@ class ThrottleMap:
     def speed(self, pwm: np.ndarray) -> np.ndarray:
         """Rotor speed [rad/s] for PWM values (array)."""
         sigma = (np.asarray(pwm, dtype=float) - self.pwm_min) / (self.pwm_max - self.pwm_min)
+        return self._speed_of_signal(sigma)
+
+    def _speed_of_signal(self, sigma: np.ndarray) -> np.ndarray:
         return np.where(sigma >= self.dead_zone, self.slope_rad_s * sigma + self.offset_rad_s,
                         0.0)
+
+    def signal_of_control(self, control: np.ndarray) -> np.ndarray:
+        """PX4's output signal sigma (0-1) for normalised motor commands c (actuator_motors,
+        clipped to 0-1): the inverse of its thrust model c = k sigma^2 + (1 - k) sigma,
+        k = thrust_model_factor, taken as 2 c / (1 - k + sqrt((1 - k)^2 + 4 k c))."""
+        c = np.clip(np.asarray(control, dtype=float), 0.0, 1.0)
+        b = 1.0 - self.thrust_model_factor
+        den = b + np.sqrt(b * b + 4.0 * self.thrust_model_factor * c)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(den > 0.0, 2.0 * c / den, 0.0)  # den 0: k = 1 and c = 0
+
+    def speed_of_control(self, control: np.ndarray) -> np.ndarray:
+        """Rotor speed [rad/s] for normalised motor commands (actuator_motors); NaN, PX4's
+        value for a motor stopped or disarmed, is 0."""
+        c = np.asarray(control, dtype=float)
+        speed = self._speed_of_signal(self.signal_of_control(np.nan_to_num(c, nan=0.0)))
+        return np.where(np.isnan(c), 0.0, speed)
 
 
 @frozen
@@ -533,7 +556,8 @@ def _to_toml(v: Vehicle) -> str:
         L += ["", "[throttle_map]  # omega = slope sigma + offset for sigma >= dead_zone, else 0",
               f"slope_rad_s = {_fmt(t.slope_rad_s)}", f"offset_rad_s = {_fmt(t.offset_rad_s)}",
               f"dead_zone = {_fmt(t.dead_zone)}", f"pwm_min = {_fmt(t.pwm_min)}",
-              f"pwm_max = {_fmt(t.pwm_max)}"]
+              f"pwm_max = {_fmt(t.pwm_max)}",
+              f"thrust_model_factor = {_fmt(t.thrust_model_factor)}  # PX4's THR_MDL_FAC"]
     return "\n".join(L) + "\n"
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import jit
-from .._schema import InputError
+from .._schema import InputError, replace
 from ..control.gains import rate_detector
 from ..fdi.detection import (
     DS_DETECTED,
@@ -62,8 +62,8 @@ from ..plant.model import (
     rotation_matrix,
     to_body,
 )
-from ..plant.vehicle import N_ROTORS, Vehicle
-from .logs import Log
+from ..plant.vehicle import N_ROTORS, ThrottleMap, Vehicle
+from .logs import COMMANDS, Log
 
 MIN_DT_S, MAX_DT_S = 1e-4, 0.05  # the grid: 10 kHz to 20 Hz
 MAX_SAMPLES = 20_000_000
@@ -85,6 +85,7 @@ class Prepared:
     active: np.ndarray
     dt: float
     gyro_noise_rad_s: float
+    command_topic: str  # where cmd came from: actuator_outputs or actuator_motors
 
 
 def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -137,11 +138,8 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     attitude_states(np.ascontiguousarray(q), vel, y)
     if not np.isfinite(y).all():
         raise InputError(f"log {log.name!r}: a gyro, attitude or position value is not finite")
-    pwm = np.stack([log.field("actuator_outputs", f"output[{i}]") for i in range(N_ROTORS)],
-                   axis=1)
-    if not np.isfinite(pwm).all():
-        raise InputError(f"log {log.name!r}: an actuator output is not finite")
-    cmd = _hold(log.times("actuator_outputs"), v.throttle_map.speed(pwm), t)
+    topic = command_topic(log)
+    cmd = _hold(log.times(topic), _command_speeds(log, v.throttle_map, topic), t)
     cmd = np.clip(cmd, 0.0, v.speed_max_rad_s)
     air = _airborne_window(log, t)
     if not air.any():
@@ -152,7 +150,42 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     active = air.copy()
     for k in start:
         active[k:k + int(SETTLE_S / dt)] = False
-    return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt))
+    return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic)
+
+
+def command_topic(log: Log) -> str:
+    """The motor-command topic replayed: the one with the shorter median sample interval;
+    within 10 % of each other (logging jitter), actuator_outputs, the ESCs' own signal. PX4's
+    default logging profile takes both at 10 Hz; its high-rate profile, actuator_motors at
+    full rate and actuator_outputs not at all."""
+    present = [c for c in COMMANDS if c in log.topics]
+    if len(present) == 1:
+        return present[0]
+
+    def interval(topic: str) -> float:
+        steps = np.diff(np.sort(log.times(topic)))
+        return float(np.median(steps[steps > 0])) if (steps > 0).any() else np.inf
+
+    return ("actuator_motors" if interval("actuator_motors") < 0.9 * interval("actuator_outputs")
+            else "actuator_outputs")
+
+
+def _command_speeds(log: Log, tm: ThrottleMap, topic: str) -> np.ndarray:
+    """Commanded rotor speeds [rad/s] from the topic's samples: PWM through the throttle map,
+    or PX4's normalised commands through its thrust model (the log's THR_MDL_FAC where it
+    holds one, else the vehicle file's) and then the map."""
+    if topic == "actuator_outputs":
+        pwm = np.stack([log.field(topic, f"output[{i}]") for i in range(N_ROTORS)], axis=1)
+        if not np.isfinite(pwm).all():
+            raise InputError(f"log {log.name!r}: an actuator output is not finite")
+        return tm.speed(pwm)
+    ctl = np.stack([log.field(topic, f"control[{i}]") for i in range(N_ROTORS)], axis=1)
+    if np.isinf(ctl).any():
+        raise InputError(f"log {log.name!r}: an actuator_motors control is infinite")
+    k = log.params.get("THR_MDL_FAC")
+    if k is not None and 0.0 <= k <= 1.0:
+        tm = replace(tm, thrust_model_factor=k)
+    return tm.speed_of_control(ctl)
 
 
 @jit
@@ -229,7 +262,6 @@ def replay(log: Log, v: Vehicle, kind: str = "rate", loss_threshold: float | Non
            observer: ObserverConfig | None = None) -> Replay:
     """Replay log on vehicle v with the rate detector (threshold by its rule from the log's
     gyro noise unless loss_threshold is given) or the paper's (kind 'paper')."""
-    from .._schema import replace
     from ..control.gains import observer_for
 
     p = prepare(log, v)

@@ -5,6 +5,7 @@ without any third-party file. Timestamps are microseconds since the flight's sta
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -32,8 +33,11 @@ def _write(file: Path, columns: dict[str, np.ndarray]) -> None:
     np.savetxt(file, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
 
 
-def write_px4_csv(res: Result, v: Vehicle, folder: Path, name: str = "sim") -> None:
-    """Write res (logged every tick) as ulog2csv files of the topics replay reads."""
+def write_px4_csv(res: Result, v: Vehicle, folder: Path, name: str = "sim",
+                  commands: Literal["outputs", "motors", "both"] = "outputs") -> None:
+    """Write res (logged every tick) as ulog2csv files of the topics replay reads; the motor
+    commands as actuator_outputs (PWM), actuator_motors (PX4's normalised commands, through
+    the throttle map's thrust_model_factor) or both."""
     if v.throttle_map is None:
         raise ValueError(f"vehicle {v.name!r} has no throttle_map")
     log = res.log
@@ -48,10 +52,18 @@ def write_px4_csv(res: Result, v: Vehicle, folder: Path, name: str = "sim") -> N
     cmd = log[:, L_CMD:L_CMD + N_ROTORS]
     sigma = np.where(cmd > 0.0, (cmd - tm.offset_rad_s) / tm.slope_rad_s, 0.0)
     pwm = tm.pwm_min + np.clip(sigma, 0.0, 1.0) * (tm.pwm_max - tm.pwm_min)
-    ao = {"timestamp": us[fast], "noutputs": np.full(len(fast), 4)}
-    for k in range(N_ROTORS):
-        ao[f"output[{k}]"] = pwm[fast, k]
-    _write(folder / f"{name}_actuator_outputs_0.csv", ao)
+    if commands in ("outputs", "both"):
+        ao = {"timestamp": us[fast], "noutputs": np.full(len(fast), 4)}
+        for k in range(N_ROTORS):
+            ao[f"output[{k}]"] = pwm[fast, k]
+        _write(folder / f"{name}_actuator_outputs_0.csv", ao)
+    if commands in ("motors", "both"):
+        s = np.clip(sigma, 0.0, 1.0)
+        kf = tm.thrust_model_factor
+        am = {"timestamp": us[fast], "timestamp_sample": us[fast]}
+        for k in range(N_ROTORS):
+            am[f"control[{k}]"] = (kf * s[fast, k] ** 2 + (1.0 - kf) * s[fast, k])
+        _write(folder / f"{name}_actuator_motors_0.csv", am)
     p, q, r = (log[fast, L_P + i] for i in range(3))
     _write(folder / f"{name}_vehicle_angular_velocity_0.csv",
            {"timestamp": us[fast], "timestamp_sample": us[fast],

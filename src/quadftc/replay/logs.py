@@ -10,7 +10,7 @@ timestamps themselves (seconds since boot), which is what ulog2csv writes.
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,23 +18,32 @@ import numpy as np
 from .._schema import InputError
 
 REQUIRED = {
-    "actuator_outputs": ("timestamp", "output[0]", "output[1]", "output[2]", "output[3]"),
     "vehicle_angular_velocity": ("timestamp", "xyz[0]", "xyz[1]", "xyz[2]"),
     "vehicle_attitude": ("timestamp", "q[0]", "q[1]", "q[2]", "q[3]"),
     "vehicle_land_detected": ("timestamp", "landed"),
 }
+# The motor commands: at least one of these. actuator_motors (PX4 1.13 on) holds NaN for a
+# motor stopped or disarmed; nowhere else is NaN read.
+COMMANDS = {
+    "actuator_outputs": ("timestamp", "output[0]", "output[1]", "output[2]", "output[3]"),
+    "actuator_motors": ("timestamp", "control[0]", "control[1]", "control[2]", "control[3]"),
+}
+NAN_READ = {"actuator_motors"}
 OPTIONAL = {"vehicle_local_position": ("timestamp", "x", "y", "z", "vx", "vy", "vz")}
+WANTED = (*REQUIRED, *COMMANDS, *OPTIONAL)
 MAX_LOG_BYTES = 2 * 1024**3
 
 
 @dataclass(frozen=True)
 class Log:
     """name: the log's file name; start_us: the time origin [us]; topics: topic -> field ->
-    array (timestamps as int64 microseconds)."""
+    array (timestamps as int64 microseconds); params: PX4's parameters as logged (a ULog's
+    initial values; none from a CSV folder)."""
 
     name: str
     start_us: int
     topics: dict[str, dict[str, np.ndarray]]
+    params: dict[str, float] = field(default_factory=dict)
 
     def times(self, topic: str, field: str = "timestamp") -> np.ndarray:
         """Seconds since start_us of a topic's timestamps (timestamp_sample where asked)."""
@@ -47,10 +56,15 @@ class Log:
 
 
 def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
-    for topic, fields in REQUIRED.items():
+    if not any(t in topics for t in COMMANDS):
+        raise InputError(f"{where}: topic {' or '.join(repr(t) for t in COMMANDS)} is missing "
+                         f"(replay needs one of them and {', '.join(REQUIRED)})")
+    for topic, fields in (*REQUIRED.items(), *COMMANDS.items()):
         if topic not in topics:
+            if topic in COMMANDS:
+                continue
             raise InputError(f"{where}: topic {topic!r} is missing (replay needs "
-                             f"{', '.join(REQUIRED)})")
+                             f"{', '.join(REQUIRED)} and motor commands)")
         missing = [f for f in fields if f not in topics[topic]]
         if missing:
             raise InputError(f"{where}: topic {topic!r} has no field {missing[0]!r}")
@@ -81,7 +95,7 @@ def read_ulog(file: Path) -> Log:
     with open(file, "rb") as fh:
         if fh.read(7) != b"ULog\x01\x12\x35":
             raise InputError(f"log {str(file)!r} is not a ULog file (no ULog header)")
-    wanted = list(REQUIRED) + list(OPTIONAL)
+    wanted = list(WANTED)
     try:
         ulog = ULog(str(file), wanted, parse_header_only=False)
     except Exception as e:  # pyulog raises many kinds on a damaged file
@@ -95,13 +109,15 @@ def read_ulog(file: Path) -> Log:
         if d.multi_id == 0 and d.name in wanted:
             topics[d.name] = {k: _signed(np.asarray(v)) for k, v in d.data.items()}
     _check(topics, f"log {file.name!r}")
-    return Log(file.name, int(ulog.start_timestamp), topics)
+    params = {k: float(v) for k, v in ulog.initial_parameters.items()
+              if isinstance(v, int | float) and np.isfinite(v)}
+    return Log(file.name, int(ulog.start_timestamp), topics, params)
 
 
 def read_csv_folder(folder: Path, log: str | None = None) -> Log:
     """The topics of one log in a ulog2csv folder (`log`: its name; None = the only one)."""
     found: dict[str, dict[str, Path]] = {}
-    wanted = set(REQUIRED) | set(OPTIONAL)
+    wanted = set(WANTED)
     for f in sorted(folder.glob("*.csv")):
         for topic in wanted:
             suffix = f"_{topic}_0.csv"
@@ -109,7 +125,7 @@ def read_csv_folder(folder: Path, log: str | None = None) -> Log:
                 found.setdefault(f.name[: -len(suffix)], {})[topic] = f
     if not found:
         raise InputError(f"folder {str(folder)!r} holds no ulog2csv files of the topics "
-                         f"{', '.join(REQUIRED)}")
+                         f"{', '.join((*REQUIRED, *COMMANDS))}")
     if log is None:
         if len(found) > 1:
             raise InputError(f"folder {str(folder)!r} holds {len(found)} logs; name one")
@@ -118,12 +134,12 @@ def read_csv_folder(folder: Path, log: str | None = None) -> Log:
         raise InputError(f"folder {str(folder)!r} has no log {log!r}")
     topics = {}
     for topic, f in found[log].items():
-        topics[topic] = _read_csv(f)
+        topics[topic] = _read_csv(f, nan_read=topic in NAN_READ)
     _check(topics, f"log {log!r}")
     return Log(log, 0, topics)
 
 
-def _read_csv(f: Path) -> dict[str, np.ndarray]:
+def _read_csv(f: Path, nan_read: bool = False) -> dict[str, np.ndarray]:
     try:
         with open(f, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
@@ -136,7 +152,7 @@ def _read_csv(f: Path) -> dict[str, np.ndarray]:
         data = np.array(body, dtype=float).reshape(len(body), len(head))
     except ValueError:
         raise InputError(f"{f.name}: not a table of numbers under its header") from None
-    if not np.isfinite(data).all():
+    if not (np.isfinite(data) | (nan_read & np.isnan(data))).all():
         raise InputError(f"{f.name}: holds a value that is not finite")
     out = {}
     for j, name in enumerate(head):
@@ -160,6 +176,5 @@ def logs_in_folder(folder: Path) -> list[tuple[str, Path]]:
     ulgs = sorted(folder.rglob("*.ulg"))
     if ulgs:
         return [(f.name, f) for f in ulgs]
-    suffix = "_actuator_outputs_0.csv"
-    names = sorted(f.name[: -len(suffix)] for f in folder.glob(f"*{suffix}"))
-    return [(n, folder) for n in names]
+    names = {f.name[: -len(f"_{t}_0.csv")] for t in COMMANDS for f in folder.glob(f"*_{t}_0.csv")}
+    return [(n, folder) for n in sorted(names)]

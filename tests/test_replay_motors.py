@@ -1,0 +1,148 @@
+"""Log replay from PX4's `actuator_motors` (the normalised motor commands of PX4 1.13 and
+later, the only full-rate command topic of its high-rate logging profile) as well as from
+`actuator_outputs`: PX4's thrust model THR_MDL_FAC inverted, NaN for a stopped motor, the
+faster of the two topics replayed."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadftc import Fault, InputError, ObserverConfig, Scenario, load_path, preset, simulate
+from quadftc._schema import replace
+from quadftc.control.gains import detector_for, mssc_for, observer_for
+from quadftc.fdi.detection import DetectorConfig
+from quadftc.plant.vehicle import ThrottleMap, parse_vehicle
+from quadftc.replay import read_csv_folder, replay
+from quadftc.replay.core import prepare
+from quadftc.replay.export import write_px4_csv
+from quadftc.replay.logs import Log
+
+X450 = preset("x450")
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "logs" / "rflymad"
+
+
+def _with_factor(k: float):
+    return X450.with_(throttle_map=replace(X450.throttle_map, thrust_model_factor=k))
+
+
+@pytest.mark.parametrize("k", [0.0, 0.25, 0.7, 1.0])
+def test_thrust_model_is_inverted_as_px4_applies_it(k):
+    """PX4: rel_thrust = k x^2 + (1 - k) x for the output signal x (THR_MDL_FAC = k)."""
+    tm = replace(X450.throttle_map, thrust_model_factor=k)
+    sigma = np.linspace(0.0, 1.0, 101)
+    control = k * sigma ** 2 + (1.0 - k) * sigma
+    np.testing.assert_allclose(tm.signal_of_control(control), sigma, atol=1e-12)
+    pwm = tm.pwm_min + sigma * (tm.pwm_max - tm.pwm_min)
+    np.testing.assert_allclose(tm.speed_of_control(control), tm.speed(pwm), atol=1e-9)
+
+
+def test_a_stopped_motor_nan_is_a_stopped_rotor():
+    tm = ThrottleMap(slope_rad_s=1000.0, offset_rad_s=100.0, dead_zone=0.0)
+    got = tm.speed_of_control(np.array([np.nan, 0.0, 0.5]))
+    np.testing.assert_allclose(got, [0.0, 100.0, 600.0])  # 0 is a command: offset applies
+    assert tm.speed_of_control(np.array([-0.2]))[0] == 100.0  # below 0: the signal's floor
+
+
+def test_the_thrust_model_factor_is_a_vehicle_file_key():
+    v = _with_factor(0.35)
+    text = v.to_toml()
+    assert "thrust_model_factor = 0.35" in text
+    assert parse_vehicle(text).throttle_map.thrust_model_factor == 0.35
+    with pytest.raises(InputError, match="thrust_model_factor.*1.5"):
+        parse_vehicle(text.replace("thrust_model_factor = 0.35", "thrust_model_factor = 1.5"))
+
+
+def _flight() -> Scenario:
+    v = X450
+    return Scenario(plant=v, scheme="spin", path=load_path("paper"), duration=13.0, log_every=1,
+                    faults=(Fault(3, 12.0, type="loss"),), mssc=mssc_for(v, True),
+                    observer=observer_for(v, ObserverConfig(kind="luenberger", limits=False)),
+                    detector=replace(detector_for(v, "rate", 0.0, 1e-3, DetectorConfig()),
+                                     onset_samples=0))
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return simulate(_flight())
+
+
+def test_replay_from_actuator_motors_is_the_replay_from_actuator_outputs(tmp_path, flight):
+    v = _with_factor(0.4)
+    write_px4_csv(flight, v, tmp_path / "out", "f", commands="outputs")
+    write_px4_csv(flight, v, tmp_path / "mot", "f", commands="motors")
+    a = replay(read_csv_folder(tmp_path / "out"), v)
+    b = replay(read_csv_folder(tmp_path / "mot"), v)
+    assert a.prepared.command_topic == "actuator_outputs"
+    assert b.prepared.command_topic == "actuator_motors"
+    np.testing.assert_allclose(b.prepared.cmd, a.prepared.cmd, rtol=1e-6, atol=1e-4)
+    assert b.isolated_motor == a.isolated_motor == 3
+    assert b.detection_time_s == a.detection_time_s
+    # The factor matters: read as linear, the same motor file gives other speeds.
+    c = prepare(read_csv_folder(tmp_path / "mot"), X450.with_(
+        throttle_map=replace(X450.throttle_map, thrust_model_factor=0.0)))
+    assert np.abs(c.cmd - a.prepared.cmd).max() > 20.0
+
+
+def _decimate(folder: Path, topic: str, every: int) -> None:
+    f = next(folder.glob(f"*_{topic}_0.csv"))
+    lines = f.read_text().splitlines()
+    f.write_text("\n".join([lines[0], *lines[1::every]]) + "\n")
+
+
+@pytest.mark.parametrize("slow,fast", [("actuator_outputs", "actuator_motors"),
+                                       ("actuator_motors", "actuator_outputs")])
+def test_the_faster_command_topic_is_replayed(tmp_path, flight, slow, fast):
+    write_px4_csv(flight, X450, tmp_path / "both", "f", commands="both")
+    _decimate(tmp_path / "both", slow, 25)  # 250 Hz -> 10 Hz, PX4's default logging rate
+    p = prepare(read_csv_folder(tmp_path / "both"), X450)
+    assert p.command_topic == fast
+    write_px4_csv(flight, X450, tmp_path / "one", "f",
+                  commands="motors" if fast == "actuator_motors" else "outputs")
+    np.testing.assert_array_equal(p.cmd, prepare(read_csv_folder(tmp_path / "one"), X450).cmd)
+
+
+def test_a_log_without_motor_commands_is_refused(tmp_path, flight):
+    write_px4_csv(flight, X450, tmp_path, "f", commands="outputs")
+    next(tmp_path.glob("*_actuator_outputs_0.csv")).unlink()
+    with pytest.raises(InputError, match="'actuator_outputs' or 'actuator_motors'"):
+        read_csv_folder(tmp_path)
+
+
+def test_the_logs_thr_mdl_fac_is_the_one_replayed(tmp_path, flight):
+    """A ULog carries PX4's parameters: its THR_MDL_FAC is what the firmware applied, so it
+    wins over the vehicle file's."""
+    write_px4_csv(flight, _with_factor(0.4), tmp_path, "f", commands="motors")
+    log = read_csv_folder(tmp_path)
+    as_logged = Log(log.name, log.start_us, log.topics, {"THR_MDL_FAC": 0.4})
+    got = prepare(as_logged, X450).cmd  # the vehicle file says 0
+    want = prepare(log, _with_factor(0.4)).cmd
+    np.testing.assert_array_equal(got, want)
+
+
+def test_nan_in_actuator_motors_is_read_and_nan_elsewhere_refused(tmp_path, flight):
+    write_px4_csv(flight, X450, tmp_path, "f", commands="motors")
+    f = next(tmp_path.glob("*_actuator_motors_0.csv"))
+    lines = f.read_text().splitlines()
+    head = lines[0].split(",")
+    row = lines[1].split(",")
+    row[head.index("control[1]")] = "nan"
+    f.write_text("\n".join([lines[0], ",".join(row), *lines[2:]]) + "\n")
+    p = prepare(read_csv_folder(tmp_path), X450)
+    assert p.cmd[0, 1] == 0.0 and np.isfinite(p.cmd).all()
+    g = next(tmp_path.glob("*_vehicle_attitude_0.csv"))
+    lines = g.read_text().splitlines()
+    g.write_text("\n".join([lines[0], lines[1].rsplit(",", 1)[0] + ",nan", *lines[2:]]) + "\n")
+    with pytest.raises(InputError, match="not finite"):
+        read_csv_folder(tmp_path)
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+def test_a_ulogs_parameters_are_read():
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    from quadftc.replay import read_ulog
+
+    name = "TestCase_1_2000000000"
+    log = read_ulog(SHARED / name / f"{name}.ulg")
+    assert isinstance(log.params["THR_MDL_FAC"], float)
+    assert 0.0 <= log.params["THR_MDL_FAC"] <= 1.0
