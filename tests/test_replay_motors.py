@@ -146,3 +146,24 @@ def test_a_ulogs_parameters_are_read():
     log = read_ulog(SHARED / name / f"{name}.ulg")
     assert isinstance(log.params["THR_MDL_FAC"], float)
     assert 0.0 <= log.params["THR_MDL_FAC"] <= 1.0
+
+
+def _keep_rows(folder: Path, topic: str, rows: int) -> None:
+    f = next(folder.glob(f"*_{topic}_0.csv"))
+    lines = f.read_text().splitlines()
+    f.write_text("\n".join(lines[:1 + rows]) + "\n")
+
+
+@pytest.mark.parametrize("broken", ["actuator_outputs", "actuator_motors"])
+def test_an_unusable_command_topic_gives_way_to_the_other(tmp_path, flight, broken):
+    """A log whose second command topic holds one sample replays from the first; with both
+    unusable the refusal names the first."""
+    write_px4_csv(flight, X450, tmp_path, "f", commands="both")
+    _keep_rows(tmp_path, broken, 1)
+    log = read_csv_folder(tmp_path)
+    assert broken not in log.topics
+    other = next(t for t in ("actuator_outputs", "actuator_motors") if t != broken)
+    assert prepare(log, X450).command_topic == other
+    _keep_rows(tmp_path, other, 1)
+    with pytest.raises(InputError, match="topic 'actuator_outputs' has 1 samples"):
+        read_csv_folder(tmp_path)

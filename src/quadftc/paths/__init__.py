@@ -179,7 +179,7 @@ def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
 def _rest_hint(path: PathSpec, t: float) -> str:
     """The reason when a CSV path's demand falls in its first or last sample interval: the
     spline is at rest there, so a file that starts or ends moving must stop in one step.
-    Elsewhere in a file not smoothed, the samples' noise (noise_hint)."""
+    Elsewhere, the samples' noise (noise_hint)."""
     if not isinstance(path, CsvPath):
         return ""
     first, last = path.rest_pieces_s

@@ -240,7 +240,7 @@ MAX_CSV_ROWS = 200_000
 
 ON_GROUND_M = 0.05  # a CSV path whose first sample is at most this high starts there
 Noise = Annotated[float, bounds(0.0, 1.0)]  # a recorded path's noise [m]: below a metre
-YawNoise = Annotated[float, bounds(0.0, 3.14159)]  # [rad]: below half a turn
+YawNoise = Annotated[float, bounds(0.0, np.pi)]  # [rad]: at most half a turn
 
 
 @frozen

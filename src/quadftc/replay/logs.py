@@ -55,24 +55,40 @@ class Log:
         return self.topics[topic][name].astype(float)
 
 
+def _problem(topic: str, data: dict[str, np.ndarray], fields: tuple[str, ...]) -> str | None:
+    """Why a topic cannot be replayed (a field missing, too few samples), or None."""
+    missing = [f for f in fields if f not in data]
+    if missing:
+        return f"topic {topic!r} has no field {missing[0]!r}"
+    n = len(data["timestamp"])
+    if n == 0:
+        return f"topic {topic!r} has no samples"
+    if n < 2 and topic != "vehicle_land_detected":
+        return f"topic {topic!r} has {n} samples"
+    return None
+
+
 def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
-    if not any(t in topics for t in COMMANDS):
-        raise InputError(f"{where}: topic {' or '.join(repr(t) for t in COMMANDS)} is missing "
-                         f"(replay needs one of them and {', '.join(REQUIRED)})")
-    for topic, fields in (*REQUIRED.items(), *COMMANDS.items()):
+    """Every REQUIRED topic usable, and at least one of COMMANDS: an unusable command topic
+    is dropped when the other is usable (the other is replayed). OPTIONAL topics that lack a
+    field are dropped."""
+    for topic, fields in REQUIRED.items():
         if topic not in topics:
-            if topic in COMMANDS:
-                continue
             raise InputError(f"{where}: topic {topic!r} is missing (replay needs "
                              f"{', '.join(REQUIRED)} and motor commands)")
-        missing = [f for f in fields if f not in topics[topic]]
-        if missing:
-            raise InputError(f"{where}: topic {topic!r} has no field {missing[0]!r}")
-        n = len(topics[topic]["timestamp"])
-        if n < 2 and topic != "vehicle_land_detected":
-            raise InputError(f"{where}: topic {topic!r} has {n} samples")
-        if n == 0:
-            raise InputError(f"{where}: topic {topic!r} has no samples")
+        why = _problem(topic, topics[topic], fields)
+        if why:
+            raise InputError(f"{where}: {why}")
+    present = [t for t in COMMANDS if t in topics]
+    if not present:
+        raise InputError(f"{where}: topic {' or '.join(repr(t) for t in COMMANDS)} is missing "
+                         f"(replay needs one of them and {', '.join(REQUIRED)})")
+    problems = {t: _problem(t, topics[t], COMMANDS[t]) for t in present}
+    if all(problems.values()):
+        raise InputError(f"{where}: {problems[present[0]]}")
+    for topic, why in problems.items():
+        if why:
+            del topics[topic]
     for topic, fields in OPTIONAL.items():
         if topic in topics and any(f not in topics[topic] for f in fields):
             del topics[topic]
