@@ -167,3 +167,15 @@ def test_an_unusable_command_topic_gives_way_to_the_other(tmp_path, flight, brok
     _keep_rows(tmp_path, other, 1)
     with pytest.raises(InputError, match="topic 'actuator_outputs' has 1 samples"):
         read_csv_folder(tmp_path)
+
+
+def test_nan_is_read_in_actuator_motors_controls_only_not_its_timestamps(tmp_path, flight):
+    write_px4_csv(flight, X450, tmp_path, "f", commands="motors")
+    f = next(tmp_path.glob("*_actuator_motors_0.csv"))
+    lines = f.read_text().splitlines()
+    row = lines[2].split(",")
+    row[lines[0].split(",").index("timestamp")] = "nan"
+    f.write_text("\n".join([lines[0], lines[1], ",".join(row), *lines[3:]]) + "\n")
+    with pytest.raises(InputError, match="actuator_motors_0.csv: holds a value that is not "
+                                         "finite"):
+        read_csv_folder(tmp_path)

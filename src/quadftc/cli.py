@@ -426,6 +426,7 @@ def _warn_beyond_limits(scn, motors) -> None:
 def _cmd_run(a: argparse.Namespace) -> int:
     scn = _scenario_from_args(a)
     out = _check_out(a.out)
+    from .paths import CsvPath, noise_hint
     from .simulation import simulate
 
     if scn.scheme == "spin":  # the faults that can reach the lost mode (not a partial loss)
@@ -462,8 +463,6 @@ def _cmd_run(a: argparse.Namespace) -> int:
     lost_after_fault = (m["crashed"] and m["fault_time_s"] is not None
                         and m["crash_time_s"] >= m["fault_time_s"])
     lost_before_fault = m["crashed"] and not lost_after_fault
-    from .paths import CsvPath, noise_hint
-
     if lost_before_fault and isinstance(scn.path, CsvPath):
         _say(f"quadftc run: hint: {noise_hint(scn.path)}")
     if lost_after_fault and scn.scheme != "spin":

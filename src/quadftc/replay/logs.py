@@ -23,12 +23,13 @@ REQUIRED = {
     "vehicle_land_detected": ("timestamp", "landed"),
 }
 # The motor commands: at least one of these. actuator_motors (PX4 1.13 on) holds NaN for a
-# motor stopped or disarmed; nowhere else is NaN read.
+# motor stopped or disarmed; NaN is read in its control fields only (NAN_READ: topic ->
+# the fields' prefix), nowhere else.
 COMMANDS = {
     "actuator_outputs": ("timestamp", "output[0]", "output[1]", "output[2]", "output[3]"),
     "actuator_motors": ("timestamp", "control[0]", "control[1]", "control[2]", "control[3]"),
 }
-NAN_READ = {"actuator_motors"}
+NAN_READ = {"actuator_motors": "control["}
 OPTIONAL = {"vehicle_local_position": ("timestamp", "x", "y", "z", "vx", "vy", "vz")}
 WANTED = (*REQUIRED, *COMMANDS, *OPTIONAL)
 MAX_LOG_BYTES = 2 * 1024**3
@@ -150,12 +151,14 @@ def read_csv_folder(folder: Path, log: str | None = None) -> Log:
         raise InputError(f"folder {str(folder)!r} has no log {log!r}")
     topics = {}
     for topic, f in found[log].items():
-        topics[topic] = _read_csv(f, nan_read=topic in NAN_READ)
+        topics[topic] = _read_csv(f, NAN_READ.get(topic))
     _check(topics, f"log {log!r}")
     return Log(log, 0, topics)
 
 
-def _read_csv(f: Path, nan_read: bool = False) -> dict[str, np.ndarray]:
+def _read_csv(f: Path, nan_prefix: str | None = None) -> dict[str, np.ndarray]:
+    """A ulog2csv file's columns (timestamps as int64); every value finite, but NaN in the
+    fields whose names start with nan_prefix."""
     try:
         with open(f, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
@@ -168,7 +171,8 @@ def _read_csv(f: Path, nan_read: bool = False) -> dict[str, np.ndarray]:
         data = np.array(body, dtype=float).reshape(len(body), len(head))
     except ValueError:
         raise InputError(f"{f.name}: not a table of numbers under its header") from None
-    if not (np.isfinite(data) | (nan_read & np.isnan(data))).all():
+    nan_ok = np.array([nan_prefix is not None and h.startswith(nan_prefix) for h in head])
+    if not (np.isfinite(data) | (nan_ok & np.isnan(data))).all():
         raise InputError(f"{f.name}: holds a value that is not finite")
     out = {}
     for j, name in enumerate(head):
