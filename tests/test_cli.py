@@ -386,6 +386,17 @@ def test_warning_is_one_line_and_the_run_goes_on(tmp_path, capsys):
     assert rc == 0 and err.startswith("quadftc: warning: inertia") and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("text, shown", [
+    ("\nThe maximal number\nof iterations", "The maximal number"), ("  \n\n", "UserWarning"),
+    ("one", "one")])
+def test_a_warning_shows_its_first_line_with_text(text, shown, capsys):
+    """A library's warning may start with a newline (FITPACK's do): its first line with text."""
+    from quadftc.cli import _show_warning
+
+    _show_warning(UserWarning(text), UserWarning, "f.py", 1)
+    assert capsys.readouterr().err == f"quadftc: warning: {shown}\n"
+
+
 def test_output_folder_errors(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")

@@ -10,9 +10,11 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from quadftc import InputError, load_path
-from quadftc._schema import replace
+from quadftc._schema import PhysicsWarning, replace
 from quadftc.cli import main
 from quadftc.paths import CsvPath, parse_path_csv, parse_path_toml, sample_path
 from quadftc.paths.evaluate import REF_JERK, REF_POS, REF_VEL, REF_YAW
@@ -232,3 +234,99 @@ def test_a_short_file_smooths_to_a_path_at_rest(rows):
     assert np.sqrt(np.mean((smooth[:, 1] - np.array(path.samples)[:, 1]) ** 2)) < 0.05
     r = sample_path(path, 30.0, np.array([10.0, 10.0 + t[-1]]))
     np.testing.assert_allclose(r[:, REF_VEL:REF_VEL + 3], 0.0, atol=1e-12)
+
+
+def _fitpack_warns(monkeypatch, text):
+    """scipy's UnivariateSpline, warning `text` as FITPACK does when its knot search stops."""
+    import warnings
+
+    import scipy.interpolate
+
+    real = scipy.interpolate.UnivariateSpline
+
+    def spline(*args, **kwargs):
+        warnings.warn(text, UserWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scipy.interpolate, "UnivariateSpline", spline)
+
+
+def test_fitpack_falling_short_of_the_noise_is_one_warning_per_channel(monkeypatch):
+    """FITPACK's "s too small" (its knot search ended above n sigma^2) becomes a warning that
+    names the channel and its key, with the noise estimate for x, y, z; the fit is the same."""
+    rng = np.random.default_rng(0)
+    yaw = 0.3 * np.sin(_PHI) + rng.normal(0, 0.01, len(T))
+    raw = parse_path_csv(_text(CLEAN_X + rng.normal(0, 1e-3, len(T)), CLEAN_Y, yaw), "w.csv")
+    path = replace(raw, noise_m=1e-3, yaw_noise_rad=0.01)
+    quiet = path.smoothed_samples()
+    _fitpack_warns(monkeypatch, "\nThe maximal number of iterations maxit (set to 20 by the "
+                                "program)\nallowed for finding a smoothing spline with fp=s has "
+                                "been reached: s too small.\nThere is an approximation returned")
+    with pytest.warns(PhysicsWarning) as rec:
+        loud = path.smoothed_samples()
+    np.testing.assert_array_equal(loud, quiet)
+    texts = [str(w.message) for w in rec]
+    assert len(texts) == 4
+    est = f"suggest about {1e3 * path.noise_estimate_m:.3g} mm of noise"
+    for name, text in zip(("x", "y", "z"), texts[:3], strict=True):
+        assert text.startswith(f"path 'csv w.csv, smoothed for 0.001 m': its {name} samples vary "
+                               f"more than noise_m = 0.001 allows") and est in text
+    assert "its yaw samples vary more than yaw_noise_rad = 0.01 allows" in texts[3]
+    assert "mm of noise" not in texts[3]
+
+
+def test_other_warnings_of_the_fit_pass_through_as_they_are(monkeypatch):
+    _fitpack_warns(monkeypatch, "something else")
+    with pytest.warns(UserWarning) as rec:
+        replace(_noisy(1e-3, 0), noise_m=1e-3).smoothed_samples()
+    assert [str(w.message) for w in rec] == ["something else"] * 3
+    assert not any(isinstance(w.message, PhysicsWarning) for w in rec)
+
+
+def test_every_path_falling_short_is_warned_whatever_hides_fitpacks_own(tmp_path):
+    """Outside pytest (which records every warning): under Python's own filters, with one that
+    hides FITPACK's message, each channel of each path is still told."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "two.py"
+    script.write_text(
+        "import warnings, numpy as np, scipy.interpolate\n"
+        "from quadftc._schema import replace\n"
+        "from quadftc.paths import parse_path_csv\n"
+        "real = scipy.interpolate.UnivariateSpline\n"
+        "def spline(*a, **k):\n"
+        "    warnings.warn('fp > s: s too small', UserWarning)\n"
+        "    return real(*a, **k)\n"
+        "scipy.interpolate.UnivariateSpline = spline\n"
+        "told = []\n"
+        "warnings.showwarning = lambda m, *a, **k: told.append(str(m))\n"
+        "for name in ('a.csv', 'b.csv'):\n"
+        "    rows = 't,x,y,z\\n' + '\\n'.join(f'{i},{0.01 * i * i},0,1' for i in range(12))\n"
+        "    replace(parse_path_csv(rows, name), noise_m=1e-3).smoothed_samples()\n"
+        "print(len([t for t in told if 'vary more than noise_m' in t]))\n")
+    out = subprocess.run([sys.executable, "-W", "default", "-W", "ignore:fp > s", str(script)],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "6"  # x, y, z of each path
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(4, 300), seed=st.integers(0, 2 ** 32 - 1), even=st.booleans(),
+       log_step=st.floats(-4.0, 1.0), log_noise=st.floats(-4.0, 1.0),
+       log_sigma=st.floats(-5.0, 0.0))
+def test_smoothing_any_file_gives_finite_values_as_many_as_the_samples(n, seed, even, log_step,
+                                                                       log_noise, log_sigma):
+    """FITPACK's knots meet the Schoenberg-Whitney conditions for the same samples, so the
+    fit at rest is defined; checked on even and uneven spacing, and noise far from sigma."""
+    import warnings
+
+    from quadftc.paths.specs import smooth_at_rest
+
+    rng = np.random.default_rng(seed)
+    gaps = np.full(n - 1, 10 ** log_step) if even else 10 ** rng.uniform(-4.0, 1.0, n - 1)
+    t = np.concatenate([[0.0], np.cumsum(gaps)])
+    y = np.sin(t) + rng.normal(0.0, 10 ** log_noise, n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # FITPACK's "s too small": tested above
+        out = smooth_at_rest(t, y, 10 ** log_sigma)
+    assert out.shape == (n,) and np.all(np.isfinite(out))

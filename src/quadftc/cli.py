@@ -1,4 +1,5 @@
-"""Command line: `quadftc run | paper | campaign | vehicle`.
+"""Command line: `quadftc run | paper | campaign | attribute | envelope | replay | animate |
+vehicle | path`.
 
 Bad input prints one line naming the bad value on stderr and exits with 2; nothing is
 written then. A flight that crashes is a result, not an error. Warnings (a measured inertia
@@ -216,6 +217,19 @@ def _parser() -> _Parser:
 
     v = sub.add_parser("vehicle", help="print a vehicle as a complete vehicle file (TOML)")
     v.add_argument("name", metavar="NAME|FILE", help="preset name or vehicle file")
+
+    pt = sub.add_parser("path", help="print a path as a complete path file (TOML) with what it "
+                                     "asks of a vehicle")
+    pt.add_argument("name", metavar="NAME|FILE",
+                    help="paper, hover, circle, figure8, line, waypoints, or a path file "
+                         "(.toml or .csv)")
+    pt.add_argument("--vehicle", default="paper", metavar="NAME|FILE",
+                    help="preset or vehicle file the demands are checked against (default: "
+                         "paper)")
+    pt.add_argument("--duration", type=_number("duration [s]", 0.0, lo_open=True,
+                                               hi=MAX_DURATION_S), default=50.0,
+                    help="flight time [s] the path is sampled over (default: 50, as "
+                         "quadftc run)")
     return p
 
 
@@ -499,6 +513,19 @@ def _cmd_vehicle(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_path(a: argparse.Namespace) -> int:
+    from .paths import load_path
+    from .paths.describe import comment, describe_path, path_toml
+    from .plant.vehicle import load_vehicle
+
+    path = load_path(a.name)
+    vehicle = load_vehicle(a.vehicle)
+    lines = describe_path(path, vehicle, a.duration)
+    _say(path_toml(path) + "\n# Derived (comments, not read back):\n"
+         + "\n".join(comment(f"  {line}") for line in lines))
+    return 0
+
+
 def _cmd_envelope(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -672,13 +699,14 @@ def _say(text: str) -> None:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    text = str(message).splitlines()[0] if str(message) else category.__name__
+    lines = [ln.strip() for ln in str(message).splitlines() if ln.strip()]
+    text = lines[0] if lines else category.__name__  # a library's may start with a newline
     print(f"quadftc: warning: {text}", file=sys.stderr)
 
 
 COMMANDS = {"run": _cmd_run, "paper": _cmd_paper, "campaign": _cmd_campaign,
             "attribute": _cmd_attribute, "envelope": _cmd_envelope, "replay": _cmd_replay,
-            "animate": _cmd_animate, "vehicle": _cmd_vehicle}
+            "animate": _cmd_animate, "vehicle": _cmd_vehicle, "path": _cmd_path}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -699,7 +727,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
             if a.command not in COMMANDS:
                 raise InputError("a command is needed: run, paper, campaign, attribute, envelope, "
-                                 "replay, animate or vehicle (see quadftc --help)")
+                                 "replay, animate, vehicle or path (see quadftc --help)")
             return COMMANDS[a.command](a)
     except InputError as e:
         print(f"quadftc: error: {e}", file=sys.stderr)

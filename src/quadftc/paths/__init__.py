@@ -148,11 +148,11 @@ def takeoff_point(path: PathSpec, duration: float) -> tuple[float, float]:
     return float(ref[REF_POS]), float(ref[REF_POS + 1])
 
 
-@lru_cache(maxsize=256)
-def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
-    """InputError naming the time and the demand if the path asks for more tilt or thrust
-    than the vehicle can give (its tilt_max_deg; THRUST_USE of its rotors' thrust), with the
-    drag of its fastest axis on the path's speed."""
+def path_demands(path: PathSpec, vehicle: Vehicle, duration: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(ts [s], ref (len(ts), N_REF), thrust [N], tilt [deg]): the path sampled at CHECK_HZ
+    and the thrust vector it needs, m (a + g e_z) plus the drag of the vehicle's fastest axis
+    on the path's speed, its magnitude and its angle from the vertical."""
     n = max(2, int(duration * CHECK_HZ) + 1)
     ts = np.linspace(0.0, duration, n)
     ref = sample_path(path, duration, ts)
@@ -162,6 +162,15 @@ def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
     f = vehicle.mass_kg * (acc + np.array([0.0, 0.0, vehicle.gravity_m_s2])) + drag * vel
     thrust = np.linalg.norm(f, axis=1)
     tilt = np.degrees(np.arccos(np.clip(f[:, 2] / np.maximum(thrust, 1e-12), -1.0, 1.0)))
+    return ts, ref, thrust, tilt
+
+
+@lru_cache(maxsize=256)
+def check_feasible(path: PathSpec, vehicle: Vehicle, duration: float) -> None:
+    """InputError naming the time and the demand if the path asks for more tilt or thrust
+    than the vehicle can give (its tilt_max_deg; THRUST_USE of its rotors' thrust), with the
+    drag of its fastest axis on the path's speed (`path_demands`)."""
+    ts, _, thrust, tilt = path_demands(path, vehicle, duration)
     i = int(np.argmax(tilt))
     if tilt[i] > vehicle.tilt_max_deg:
         raise InputError(f"path {path.label!r} asks for {tilt[i]:.1f} deg of tilt at t = "
@@ -205,5 +214,5 @@ def noise_hint(path: CsvPath) -> str:
 
 __all__ = ["PATH_NAMES", "REF_YAW", "CirclePath", "CsvPath", "Figure8Path", "HoverPath",
            "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "load_path",
-           "noise_hint", "parse_path_csv", "parse_path_toml", "path_table", "reference",
-           "sample_path", "takeoff_point"]
+           "noise_hint", "parse_path_csv", "parse_path_toml", "path_demands", "path_table",
+           "reference", "sample_path", "takeoff_point"]

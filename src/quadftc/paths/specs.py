@@ -8,12 +8,13 @@ continuous. Defaults and keys: docs/paths.md.
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 from typing import Annotated, Literal
 
 import numpy as np
 
-from .._schema import MAX_DURATION_S, bounds, frozen
+from .._schema import MAX_DURATION_S, bounds, frozen, warn
 from .evaluate import KIND_PAPER, N_CH, N_COEF, P_HEAD, P_KIND, P_T_END, PAPER_CLIMB_S
 from .minsnap import timed_min_snap
 from .pieces import SEPTIC_SMOOTHSTEP, chain, pack_pieces, ramp_phase, sampled_family
@@ -326,7 +327,21 @@ class CsvPath:
         for ch, sigma in ((1, self.noise_m), (2, self.noise_m), (3, self.noise_m),
                           (4, self.yaw_noise_rad)):
             if sigma > 0:
-                arr[:, ch] = smooth_at_rest(arr[:, 0], arr[:, ch], sigma)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    arr[:, ch] = smooth_at_rest(arr[:, 0], arr[:, ch], sigma)
+                short = [w for w in caught if "s too small" in str(w.message)]
+                for w in caught:  # anything but FITPACK's "s too small" goes on as it was
+                    if w not in short:
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                if short:  # FITPACK's knot search stopped short of n sigma^2
+                    name, key = (("x", "y", "z")[ch - 1], "noise_m") if ch < 4 else \
+                        ("yaw", "yaw_noise_rad")
+                    estimate = (f"; the samples' third differences suggest about "
+                                f"{1e3 * self.noise_estimate_m:.3g} mm of noise" if ch < 4 else "")
+                    warn(f"path {self.label!r}: its {name} samples vary more than {key} = "
+                         f"{sigma:g} allows (FITPACK found no spline within n sigma^2 of them; "
+                         f"its last knots are used){estimate} (docs/paths.md)")
         arr[:, 3] = np.maximum(arr[:, 3], 0.0)
         return arr
 
