@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -428,3 +429,18 @@ def test_pair_detector_and_gains_reach_the_scenario():
     assert scn.detector.kind == "paper" and row["detector"] == "paper"
     assert scn.mssc.k2 == 20.0 and scn.observer.gain == 10.0  # the report's setting
     assert scn.mssc.incremental_tau == pytest.approx(0.01)  # robust_mssc: the rule, 1 / (5 K_m)
+
+
+def test_a_recorded_path_file_in_paths_is_flown_smoothed(tmp_path):
+    """paths = [a CSV path file (examples/recorded_loop.toml, noise_m = 2 mm), its raw CSV]:
+    the x450's healthy flights keep to the smoothed path and are lost on the raw one. Six
+    flights with this spec's wind and uncertainty: largest error 0.016-0.069 m smoothed; raw,
+    on the ground at 11.5-13.8 s (docs/paths.md)."""
+    examples = Path(__file__).parents[1] / "examples"
+    files = [str(examples / "recorded_loop.toml"), str(examples / "recorded_loop.csv")]
+    text = spec_text(duration=14.0, healthy=2, faulty=0, chunk=4, vehicles='["x450"]',
+                     paths=json.dumps(files))
+    df = run_campaign(parse_spec(text), tmp_path / "c").set_index(["path", "flight"])
+    assert df.loc[files[0], "crashed"].tolist() == [False, False]
+    assert df.loc[files[0], "max_error_pre_fault_m"].max() < 0.1
+    assert df.loc[files[1], "crash_reason"].tolist() == ["ground", "ground"]

@@ -173,3 +173,27 @@ def test_single_run_batch_env_and_vector_env_share_one_compiled_loop():
     venv.step(venv.action_space.sample())
     assert len(core_advance.signatures) == 1
     assert len(run_core.signatures) == 1 and len(core_finish.signatures) == 1
+
+
+def test_a_recorded_path_file_is_flown_smoothed_by_the_env():
+    """path = a CSV path file (examples/recorded_loop.toml: noise_m = 2 mm): the episode's
+    scenario flies the smoothed path, and the built-in controller keeps the x450 on it where
+    the raw samples flip it (flipped 10.56 s, on the ground 11.23 s; docs/paths.md)."""
+    from pathlib import Path
+
+    from quadftc import load_path
+
+    examples = Path(__file__).parents[1] / "examples"
+    ends = {}
+    for name in ("recorded_loop.toml", "recorded_loop.csv"):
+        env = gym.make("quadftc/TrackFault-v0", vehicle="x450", path=str(examples / name),
+                       duration_s=14.0, control_hz=1000.0, faults={"none_probability": 1.0})
+        policy = BuiltinPolicy(env)
+        _, info = env.reset(seed=0)
+        assert env.unwrapped.flight.scn.path == load_path(examples / name)
+        while True:
+            _, _, term, trunc, info = env.step(policy(None, info))
+            if term or trunc:
+                break
+        ends[name] = (term, info["metrics"]["crash_reason"])
+    assert ends == {"recorded_loop.toml": (False, None), "recorded_loop.csv": (True, "ground")}

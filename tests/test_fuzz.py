@@ -64,10 +64,15 @@ def check_outcome(rc: int, err: str, out: Path, root: Path, before: set[str], wh
 
 
 def run_main(argv: list[str]) -> tuple[int, str]:
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    rc, err, _ = run_main_out(argv)
+    return rc, err
+
+
+def run_main_out(argv: list[str]) -> tuple[int, str, str]:
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         rc = main(argv)
-    return rc, err.getvalue()
+    return rc, err.getvalue(), out.getvalue()
 
 
 @contextlib.contextmanager
@@ -237,7 +242,9 @@ PATH_TABLES = [{"type": "circle", "radius_m": 2.0, "speed_m_s": 1.0},
                {"type": "line", "start_m": [0.0, 0.0, 1.0], "end_m": [5.0, 0.0, 1.0]},
                {"type": "waypoints", "points_m": [[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]]},
                {"type": "figure8", "size_m": 1.0, "period_s": 10.0},
-               {"type": "hover", "height_m": 1.0}]
+               {"type": "hover", "height_m": 1.0},
+               {"type": "csv", "file": "s.csv", "noise_m": 0.001, "climb_s": 5.0}]
+SAMPLES = "t,x,y,z,yaw\n" + "\n".join(f"{i},{0.1 * i * i:.3f},0,1,0" for i in range(8)) + "\n"
 
 
 @st.composite
@@ -256,14 +263,23 @@ def path_file(draw):
 @FUZZ
 @given(path_file())
 def test_fuzz_path_file(named):
+    """`quadftc run --path` and `quadftc path`: exit 0 or one line and 2; `quadftc path`'s
+    printed file, read back beside the samples, is the same path."""
+    from quadftc.paths import load_path, parse_path_toml
+
     name, text = named
     with workdir() as root:
         (root / name).write_text(text)
+        (root / "s.csv").write_text(SAMPLES)  # the samples a 'csv' path file may name
         out = root / "out"
         before = {p.name for p in root.iterdir()}
         rc, err = run_main(["run", "--path", str(root / name), "--duration", "12", "--fault-motor",
                             "none", "--no-figures", "--out", str(out)])
         check_outcome(rc, err, out, root, before, "path file")
+        rc, err, printed = run_main_out(["path", str(root / name), "--duration", "12"])
+        check_outcome(rc, err, out, root, before, "path command")
+        # refused, or what was printed reads back to the same path
+        assert rc == 2 or parse_path_toml(printed, base=root) == load_path(root / name)
 
 
 SPEC = tomllib.loads((Path(__file__).parents[1] / "examples" / "small.toml").read_text())

@@ -214,7 +214,7 @@ def test_toml_path_files(tmp_path):
     assert parse_path_toml('type = "hover"\nheight_m = 2\n') == HoverPath(height_m=2.0)
     with pytest.raises(InputError, match="key 'radius_m'.*-1"):
         parse_path_toml('type = "circle"\nradius_m = -1\n')
-    with pytest.raises(InputError, match="missing key 'type'"):
+    with pytest.raises(InputError, match=r"missing key 'type' \(one of paper, .*, csv\)"):
         parse_path_toml("radius_m = 1\n")
     with pytest.raises(InputError, match="unknown key 'radius'"):
         parse_path_toml('type = "circle"\nradius = 1\n')

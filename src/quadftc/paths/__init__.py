@@ -58,7 +58,7 @@ def parse_path_toml(text: str, where: str = "path: ", base: Path | None = None) 
         raise InputError(f"{where}not valid TOML: {e}") from None
     kind = data.get("type")
     if kind is None:
-        raise InputError(f"{where}missing key 'type' (one of {', '.join(PATH_NAMES)})")
+        raise InputError(f"{where}missing key 'type' (one of {', '.join([*FAMILIES, 'csv'])})")
     if kind == "csv":
         return _csv_from_toml(data, where, base)
     if not isinstance(kind, str) or kind not in FAMILIES:
