@@ -221,3 +221,21 @@ def test_the_recorded_example_asks_for_noise_jerk_raw_and_none_smoothed(capsys):
     assert _fields(describe_path(smooth, X450, 52.0), "jerk")[0] < 0.06  # the climb's 0.0525
     out = _lines(capsys, str(examples / "recorded_loop.toml"), "--vehicle", "x450")
     assert parse_path_toml(out, base=examples) == smooth
+
+
+def test_a_path_file_naming_samples_in_a_subfolder_prints_that_name(tmp_path):
+    (tmp_path / "data").mkdir()
+    rows = "\n".join(f"{i},{0.1 * i:.3f},0,1" for i in range(6))
+    (tmp_path / "data" / "r.csv").write_text("t,x,y,z\n" + rows)
+    (tmp_path / "a.toml").write_text('type = "csv"\nfile = "data/r.csv"\nnoise_m = 0.001\n')
+    path = load_path(tmp_path / "a.toml")
+    assert path.name == "data/r.csv" and path.label == "csv data/r.csv, smoothed for 0.001 m"
+    (tmp_path / "b.toml").write_text(path_toml(path))
+    assert load_path(tmp_path / "b.toml") == path
+
+
+def test_a_csv_path_built_without_a_file_name_is_refused_by_name():
+    path = CsvPath(name="csv", samples=((0.0, 0, 0, 1), (1.0, 1, 0, 1), (2.0, 2, 0, 1),
+                                        (3.0, 2, 0, 1)))
+    with pytest.raises(ValueError, match="CSV path 'csv' names no .csv file"):
+        path_toml(path)

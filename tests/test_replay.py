@@ -156,8 +156,9 @@ def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
                  "--no-figures"]) == 0
     m = json.loads((out / "f" / "metrics.json").read_text())
     assert set(m) == {"log", "detector", "loss_threshold", "grid_dt_s", "gyro_noise_rad_s",
-                      "command_topic", "detected", "detection_time_s", "isolated_motor",
-                      "estimated_effectiveness", "airborne_s", "fault_time_s", "fault_motor",
+                      "command_topic", "command_instance", "detected", "detection_time_s",
+                      "isolated_motor", "estimated_effectiveness", "airborne_s",
+                      "fault_time_s", "fault_motor",
                       "false_alarm", "detection_delay_s", "isolation_correct"}
     assert m["detector"] == "rate" and m["loss_threshold"] == pytest.approx(0.1)
     assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4

@@ -179,3 +179,139 @@ def test_nan_is_read_in_actuator_motors_controls_only_not_its_timestamps(tmp_pat
     with pytest.raises(InputError, match="actuator_motors_0.csv: holds a value that is not "
                                          "finite"):
         read_csv_folder(tmp_path)
+
+
+def _move_outputs(folder: Path, to: int, idle: float | None) -> None:
+    """The log's actuator_outputs moved to instance `to`; with idle, instance 0 becomes a bus
+    whose outputs never change (IO's MAIN while the motors are on the FMU's AUX, say)."""
+    src = folder / "f_actuator_outputs_0.csv"
+    text = src.read_text()
+    src.rename(folder / f"f_actuator_outputs_{to}.csv")
+    if idle is not None:
+        head, *rows = text.splitlines()
+        cols = head.split(",")
+        const = [r.split(",")[0] + "," + ",".join(f"{idle:g}" for _ in cols[1:]) for r in rows]
+        src.write_text("\n".join([head, *const]) + "\n")
+
+
+@pytest.mark.parametrize("to, idle", [(1, 900.0), (2, 0.0), (1, None)])
+def test_the_motors_are_read_from_the_instance_whose_outputs_move(tmp_path, flight, to, idle):
+    """PX4 publishes one actuator_outputs instance per output driver; the motors may be on
+    instance 1 or 2 with instance 0 idle (or absent): the replay reads the one that moves,
+    with the same commands and alarm as the log written on instance 0."""
+    write_px4_csv(flight, X450, tmp_path / "a", "f", commands="outputs")
+    write_px4_csv(flight, X450, tmp_path / "b", "f", commands="outputs")
+    _move_outputs(tmp_path / "b", to, idle)
+    a = replay(read_csv_folder(tmp_path / "a"), X450)
+    b = replay(read_csv_folder(tmp_path / "b"), X450)
+    assert (a.prepared.command_instance, b.prepared.command_instance) == (0, to)
+    np.testing.assert_array_equal(b.prepared.cmd, a.prepared.cmd)
+    assert (b.isolated_motor, b.detection_time_s) == (a.isolated_motor, a.detection_time_s)
+    from quadftc.replay.logs import logs_in_folder
+
+    assert logs_in_folder(tmp_path / "b") == [("f", tmp_path / "b")]
+
+
+def test_outputs_that_never_move_give_way_to_actuator_motors_or_refuse_the_log(tmp_path,
+                                                                             flight):
+    write_px4_csv(flight, X450, tmp_path / "both", "f", commands="both")
+    write_px4_csv(flight, X450, tmp_path / "one", "f", commands="outputs")
+    for d in ("both", "one"):
+        _move_outputs(tmp_path / d, 1, 900.0)
+        (tmp_path / d / "f_actuator_outputs_1.csv").unlink()  # only the idle bus is left
+    log = read_csv_folder(tmp_path / "both")
+    assert "actuator_outputs" not in log.topics and "actuator_motors" in log.topics
+    with pytest.raises(InputError, match=r"log 'f': topic 'actuator_outputs': output\[0\], "
+                                         r"output\[1\], output\[2\], output\[3\] never change"):
+        read_csv_folder(tmp_path / "one")
+    # another topic is read from instance 0 only: on instance 1 alone it is missing
+    att = tmp_path / "both" / "f_vehicle_attitude_0.csv"
+    att.rename(att.with_name("f_vehicle_attitude_1.csv"))
+    with pytest.raises(InputError, match="topic 'vehicle_attitude' is missing"):
+        read_csv_folder(tmp_path / "both")
+
+
+def test_the_instance_rule_picks_the_largest_spread_and_the_lowest_on_a_tie():
+    from quadftc.replay.logs import motor_instance
+
+    def inst(*rng):
+        t = np.arange(3)
+        return {"timestamp": t, **{f"output[{i}]": np.array([1000.0, 1000.0 + r, 1000.0])
+                                   for i, r in enumerate(rng)}}
+
+    assert motor_instance("actuator_outputs", {0: inst(0, 0, 0, 0), 1: inst(5, 5, 5, 5),
+                                               2: inst(1, 1, 1, 1)}) == 1
+    assert motor_instance("actuator_outputs", {2: inst(3, 0, 0, 0), 1: inst(0, 0, 0, 3)}) == 1
+    assert motor_instance("actuator_outputs", {0: {"timestamp": np.arange(3)},
+                                               1: inst(0, 0, 0, 0)}) == 1  # a field missing
+    servos = {"timestamp": np.arange(3), **{f"output[{i}]": np.full(3, 2000.0) for i in range(4)}}
+    assert motor_instance("actuator_outputs", {0: servos, 1: inst(5, 5, 5, 5)}) == 1  # ranges
+
+
+def _ulog_on_instance(src: Path, dst: Path, idle: float, moving: bool) -> None:
+    """src's actuator_outputs written as PX4 writes two output drivers: instance 0 with every
+    output at `idle`, and (if moving) the original samples as instance 1 under a new message
+    id. ULog records: uint16 size, uint8 type, payload; 'A' adds a logged message (uint8
+    multi_id, uint16 msg_id, name), 'D' holds one sample (uint16 msg_id, the struct)."""
+    import struct
+
+    data = src.read_bytes()
+    out, pos, ids, fmt_off = [data[:16]], 16, set(), None
+    records = []
+    while pos + 3 <= len(data):
+        size, kind = struct.unpack_from("<HB", data, pos)
+        records.append((chr(kind), data[pos + 3:pos + 3 + size]))
+        pos += 3 + size
+    for kind, body in records:
+        if kind == "A":
+            ids.add(struct.unpack_from("<H", body, 1)[0])
+        if kind == "F" and body.startswith(b"actuator_outputs:"):
+            sizes = {"uint64_t": 8, "uint32_t": 4, "float": 4, "uint8_t": 1}
+            fmt_off = 0
+            for item in body.split(b":", 1)[1].decode().rstrip(";").split(";"):
+                kind_, name = item.split(" ")
+                if name == "output":
+                    break
+                fmt_off += sizes[kind_.split("[")[0]]
+    new_id, old_id = max(ids) + 1, None
+    assert fmt_off is not None
+
+    def rec(kind: str, body: bytes) -> bytes:
+        return struct.pack("<HB", len(body), ord(kind)) + body
+
+    for kind, body in records:
+        out.append(rec(kind, body))
+        if kind == "A" and body[3:] == b"actuator_outputs" and body[0] == 0:
+            old_id = struct.unpack_from("<H", body, 1)[0]
+            if moving:
+                out.append(rec("A", struct.pack("<BH", 1, new_id) + b"actuator_outputs"))
+        elif kind == "D" and old_id is not None and struct.unpack_from("<H", body)[0] == old_id:
+            assert len(body) >= 2 + fmt_off + 64  # float[16] output
+            idle_body = (body[:2 + fmt_off] + struct.pack("<16f", *[idle] * 16)
+                         + body[2 + fmt_off + 64:])
+            out[-1] = rec("D", idle_body)
+            if moving:
+                out.append(rec("D", struct.pack("<H", new_id) + body[2:]))
+    dst.write_bytes(b"".join(out))
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+def test_a_ulog_with_its_motors_on_instance_1_replays_as_the_original(tmp_path):
+    """A RflyMAD log rewritten with an idle instance 0 (the IO board's MAIN bus, say) and its
+    motors on instance 1: read from the ULog, the same commands and alarm as the original;
+    with only the idle instance, refused."""
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    from quadftc.replay import read_ulog
+
+    name = "TestCase_1_1000000000"
+    src = SHARED / name / f"{name}.ulg"
+    _ulog_on_instance(src, tmp_path / "two.ulg", 900.0, moving=True)
+    _ulog_on_instance(src, tmp_path / "idle.ulg", 900.0, moving=False)
+    a, b = read_ulog(src), read_ulog(tmp_path / "two.ulg")
+    assert (a.instances, b.instances) == ({"actuator_outputs": 0}, {"actuator_outputs": 1})
+    ra, rb = replay(a, X450), replay(b, X450)
+    np.testing.assert_array_equal(rb.prepared.cmd, ra.prepared.cmd)
+    assert (rb.detection_time_s, rb.isolated_motor) == (ra.detection_time_s, ra.isolated_motor)
+    assert rb.prepared.command_instance == 1
+    with pytest.raises(InputError, match="output\\[0\\].*never change"):
+        read_ulog(tmp_path / "idle.ulg")

@@ -39,7 +39,7 @@ def fake(detected_at: float | None = 0.55, motor: int | None = 3, kind: str = "r
     air[2:9] = True
     p = Prepared(t=t, y=np.zeros((N, 6)), cmd=np.full((N, 4), 900.0), airborne=air,
                  active=air & (t >= 0.3), dt=0.1, gyro_noise_rad_s=noise,
-                 command_topic="actuator_motors")
+                 command_topic="actuator_motors", command_instance=2)
     det = DetectorConfig(kind=kind, loss_threshold=0.3)
     return Replay(p, det, series, detected_at is not None, detected_at, motor,
                   [1.0, 0.99, 0.1, 0.97])
@@ -49,7 +49,7 @@ def test_metrics_of_an_alarm_after_the_labelled_fault():
     m = metrics(fake(), Label("a", 0.5, 3))
     assert m == {"detector": "rate", "loss_threshold": 0.3, "grid_dt_s": 0.1,
                  "gyro_noise_rad_s": 0.004, "command_topic": "actuator_motors",
-                 "detected": True, "detection_time_s": 0.55,
+                 "command_instance": 2, "detected": True, "detection_time_s": 0.55,
                  "isolated_motor": 3, "estimated_effectiveness": [1.0, 0.99, 0.1, 0.97],
                  "airborne_s": pytest.approx(0.7), "fault_time_s": 0.5, "fault_motor": 3,
                  "false_alarm": False, "detection_delay_s": pytest.approx(0.05),

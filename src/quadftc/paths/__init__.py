@@ -77,7 +77,8 @@ def _csv_from_toml(data: dict[str, object], where: str, base: Path | None) -> Cs
         raise InputError(f"{where}key 'file' must name a .csv file, got {file!r}")
     target = Path(file) if base is None else base / file
     spec = cast(CsvPath, _read_path(target, file))  # a .csv file gives a CsvPath
-    return validate(CsvPath, {**data, "name": spec.name, "samples": spec.samples}, where)
+    # named as this file names it, so that the path prints back to the same file (describe)
+    return validate(CsvPath, {**data, "name": file, "samples": spec.samples}, where)
 
 
 def parse_path_csv(text: str, name: str = "csv", where: str = "path: ") -> CsvPath:

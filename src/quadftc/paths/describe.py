@@ -35,11 +35,16 @@ def comment(text: str) -> str:
 
 def path_toml(path: PathSpec) -> str:
     """The path as a path file that load_path reads back to the same path: its family's
-    every key, or for a CSV path a file of type "csv" naming the samples' file (path.name,
-    beside the TOML file) with the CSV keys."""
+    every key, or for a CSV path a file of type "csv" naming the samples' file with the CSV
+    keys. That file is path.name: as the path file it came from named it (relative to that
+    file's folder), or a CSV file's own name (so the printed file goes beside it).
+    ValueError for a CSV path whose name is not a .csv file (one built in Python)."""
     lines = [comment(f"quadftc path file: {path.label}"),
              "# Keys, units and defaults: docs/paths.md."]
     if isinstance(path, CsvPath):
+        if not path.name.lower().endswith(".csv"):
+            raise ValueError(f"CSV path {path.name!r} names no .csv file: write its samples "
+                             f"to one and load that")
         lines += [f"type = {_value('csv')}",
                   f"file = {_value(path.name)}  # the samples, relative to this file",
                   f"climb_s = {_value(path.climb_s)}",

@@ -86,6 +86,7 @@ class Prepared:
     dt: float
     gyro_noise_rad_s: float
     command_topic: str  # where cmd came from: actuator_outputs or actuator_motors
+    command_instance: int = 0  # the topic's instance (logs.MULTI: the one that moves)
 
 
 def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -150,7 +151,8 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     active = air.copy()
     for k in start:
         active[k:k + int(SETTLE_S / dt)] = False
-    return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic)
+    return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic,
+                    log.instances.get(topic, 0))
 
 
 def command_topic(log: Log) -> str:

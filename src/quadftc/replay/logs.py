@@ -10,6 +10,7 @@ timestamps themselves (seconds since boot), which is what ulog2csv writes.
 from __future__ import annotations
 
 import csv
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +31,10 @@ COMMANDS = {
     "actuator_motors": ("timestamp", "control[0]", "control[1]", "control[2]", "control[3]"),
 }
 NAN_READ = {"actuator_motors": "control["}
+# PX4 publishes one actuator_outputs instance per output driver (the IO board's MAIN, the FMU's
+# AUX, UAVCAN), and the motors may be on any of them: the instance replayed is the one whose
+# output[0..3] move (`motor_instance`). Every other topic: instance 0.
+MULTI = ("actuator_outputs",)
 OPTIONAL = {"vehicle_local_position": ("timestamp", "x", "y", "z", "vx", "vy", "vz")}
 WANTED = (*REQUIRED, *COMMANDS, *OPTIONAL)
 MAX_LOG_BYTES = 2 * 1024**3
@@ -45,6 +50,7 @@ class Log:
     start_us: int
     topics: dict[str, dict[str, np.ndarray]]
     params: dict[str, float] = field(default_factory=dict)
+    instances: dict[str, int] = field(default_factory=dict)  # MULTI topic -> instance read
 
     def times(self, topic: str, field: str = "timestamp") -> np.ndarray:
         """Seconds since start_us of a topic's timestamps (timestamp_sample where asked)."""
@@ -66,7 +72,29 @@ def _problem(topic: str, data: dict[str, np.ndarray], fields: tuple[str, ...]) -
         return f"topic {topic!r} has no samples"
     if n < 2 and topic != "vehicle_land_detected":
         return f"topic {topic!r} has {n} samples"
+    if topic in MULTI and _spread(data, fields) == 0.0:
+        return (f"topic {topic!r}: {', '.join(fields[1:])} never change (no motor drives "
+                f"them)")
     return None
+
+
+def _spread(data: dict[str, np.ndarray], fields: tuple[str, ...]) -> float:
+    """How far the command fields move over the log: the sum of their ranges (NaN-safe; -1
+    if a field is missing or there are fewer than two samples)."""
+    if any(f not in data for f in fields) or len(data["timestamp"]) < 2:
+        return -1.0
+    total = 0.0
+    for f in fields[1:]:
+        v = np.asarray(data[f], dtype=float)
+        v = v[np.isfinite(v)]
+        total += float(v.max() - v.min()) if v.size else 0.0
+    return total
+
+
+def motor_instance(topic: str, instances: dict[int, dict[str, np.ndarray]]) -> int:
+    """Which instance of a MULTI topic carries the motors: the one whose command fields move
+    the most over the log (`_spread`); the lowest on a tie."""
+    return max(sorted(instances), key=lambda k: (_spread(instances[k], COMMANDS[topic]), -k))
 
 
 def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
@@ -122,24 +150,45 @@ def read_ulog(file: Path) -> Log:
     if not ulog.data_list:
         raise InputError(f"log {str(file)!r} holds no logged data (truncated or empty)")
     topics: dict[str, dict[str, np.ndarray]] = {}
+    multi: dict[str, dict[int, dict[str, np.ndarray]]] = {}
     for d in ulog.data_list:
-        if d.multi_id == 0 and d.name in wanted:
+        if d.name in MULTI:
+            multi.setdefault(d.name, {})[d.multi_id] = {k: _signed(np.asarray(v))
+                                                        for k, v in d.data.items()}
+        elif d.multi_id == 0 and d.name in wanted:
             topics[d.name] = {k: _signed(np.asarray(v)) for k, v in d.data.items()}
+    instances = _pick_instances(multi, topics)
     _check(topics, f"log {file.name!r}")
     params = {k: float(v) for k, v in ulog.initial_parameters.items()
               if isinstance(v, int | float) and np.isfinite(v)}
-    return Log(file.name, int(ulog.start_timestamp), topics, params)
+    return Log(file.name, int(ulog.start_timestamp), topics, params, instances)
+
+
+def _pick_instances(multi: dict[str, dict[int, dict[str, np.ndarray]]],
+                    topics: dict[str, dict[str, np.ndarray]]) -> dict[str, int]:
+    """Put each MULTI topic's motor instance into topics; returns topic -> instance."""
+    picked = {}
+    for topic, by_id in multi.items():
+        picked[topic] = motor_instance(topic, by_id)
+        topics[topic] = by_id[picked[topic]]
+    return picked
+
+
+def _csv_files(folder: Path) -> dict[str, dict[str, dict[int, Path]]]:
+    """log -> topic -> instance -> file of the WANTED topics in a ulog2csv folder (instance 0
+    only, but every instance of a MULTI topic)."""
+    found: dict[str, dict[str, dict[int, Path]]] = {}
+    for f in sorted(folder.glob("*.csv")):
+        for topic in WANTED:
+            m = re.fullmatch(rf"(.+)_{topic}_(\d+)\.csv", f.name)
+            if m and (m.group(2) == "0" or topic in MULTI):
+                found.setdefault(m.group(1), {}).setdefault(topic, {})[int(m.group(2))] = f
+    return found
 
 
 def read_csv_folder(folder: Path, log: str | None = None) -> Log:
     """The topics of one log in a ulog2csv folder (`log`: its name; None = the only one)."""
-    found: dict[str, dict[str, Path]] = {}
-    wanted = set(WANTED)
-    for f in sorted(folder.glob("*.csv")):
-        for topic in wanted:
-            suffix = f"_{topic}_0.csv"
-            if f.name.endswith(suffix):
-                found.setdefault(f.name[: -len(suffix)], {})[topic] = f
+    found = _csv_files(folder)
     if not found:
         raise InputError(f"folder {str(folder)!r} holds no ulog2csv files of the topics "
                          f"{', '.join((*REQUIRED, *COMMANDS))}")
@@ -149,11 +198,15 @@ def read_csv_folder(folder: Path, log: str | None = None) -> Log:
         log = next(iter(found))
     if log not in found:
         raise InputError(f"folder {str(folder)!r} has no log {log!r}")
-    topics = {}
-    for topic, f in found[log].items():
-        topics[topic] = _read_csv(f, NAN_READ.get(topic))
+    topics, multi = {}, {}
+    for topic, files in found[log].items():
+        if topic in MULTI:
+            multi[topic] = {k: _read_csv(f, NAN_READ.get(topic)) for k, f in files.items()}
+        else:
+            topics[topic] = _read_csv(files[0], NAN_READ.get(topic))
+    instances = _pick_instances(multi, topics)
     _check(topics, f"log {log!r}")
-    return Log(log, 0, topics)
+    return Log(log, 0, topics, instances=instances)
 
 
 def _read_csv(f: Path, nan_prefix: str | None = None) -> dict[str, np.ndarray]:
@@ -196,5 +249,6 @@ def logs_in_folder(folder: Path) -> list[tuple[str, Path]]:
     ulgs = sorted(folder.rglob("*.ulg"))
     if ulgs:
         return [(f.name, f) for f in ulgs]
-    names = {f.name[: -len(f"_{t}_0.csv")] for t in COMMANDS for f in folder.glob(f"*_{t}_0.csv")}
+    names = {log for log, topics in _csv_files(folder).items()
+             if any(t in topics for t in COMMANDS)}
     return [(n, folder) for n in sorted(names)]

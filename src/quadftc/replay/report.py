@@ -70,7 +70,7 @@ def metrics(rp: Replay, label: Label | None) -> dict:
         "detector": rp.detector.kind,
         "loss_threshold": rp.detector.loss_threshold if rp.detector.kind == "rate" else None,
         "grid_dt_s": p.dt, "gyro_noise_rad_s": finite_or_none(p.gyro_noise_rad_s),
-        "command_topic": p.command_topic,
+        "command_topic": p.command_topic, "command_instance": p.command_instance,
         "detected": rp.detected, "detection_time_s": finite_or_none(rp.detection_time_s),
         "isolated_motor": rp.isolated_motor,
         "estimated_effectiveness": [finite_or_none(e) for e in rp.estimated_effectiveness],
