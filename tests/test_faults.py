@@ -132,6 +132,12 @@ def test_scenario_checks_faults_against_the_flight_and_vehicle():
         Scenario(faults=Fault(1, at=60.0), duration=50.0)
     with pytest.raises(ValueError, match="speed_max_rad_s"):
         Scenario(faults=Fault(1, type="stuck", speed=2000.0))  # paper rotors reach 900 rad/s
+    with pytest.raises(ValueError, match=r"phase of 0\.0005 s, shorter than one step"):
+        Scenario(faults=Fault(1, at=5.0, type="intermittent", period=0.001, duty=0.5))
+    with pytest.raises(ValueError, match=r"period 0\.01 s with duty 0\.95 has a phase of "
+                                         r"0\.0005 s"):
+        Scenario(faults=Fault(1, at=5.0, type="intermittent", period=0.01, duty=0.95))
+    Scenario(faults=Fault(1, at=5.0, type="intermittent", period=0.002, duty=0.5))  # 1 ms each
     with pytest.raises(ValueError, match="at most 8 faults"):
         Scenario(faults=tuple(Fault(1 + i % 4, at=1.0 + i) for i in range(9)))
 

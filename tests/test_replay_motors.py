@@ -246,6 +246,12 @@ def test_the_instance_rule_picks_the_largest_spread_and_the_lowest_on_a_tie():
                                                1: inst(0, 0, 0, 0)}) == 1  # a field missing
     servos = {"timestamp": np.arange(3), **{f"output[{i}]": np.full(3, 2000.0) for i in range(4)}}
     assert motor_instance("actuator_outputs", {0: servos, 1: inst(5, 5, 5, 5)}) == 1  # ranges
+    one = {"timestamp": np.arange(1), **{f"output[{i}]": np.array([1500.0]) for i in range(4)}}
+    assert motor_instance("actuator_outputs", {0: one, 1: servos}) == 1  # one sample: no range
+    holed = inst(9, 9, 9, 9)
+    holed["output[0]"][0] = np.nan  # a gap in the samples: the range of the finite ones
+    assert motor_instance("actuator_outputs", {0: holed, 1: inst(5, 5, 5, 5)}) == 0
+    assert motor_instance("actuator_outputs", {0: inst(1, 1, 1, 1), 1: holed}) == 1
 
 
 def _ulog_on_instance(src: Path, dst: Path, idle: float, moving: bool) -> None:

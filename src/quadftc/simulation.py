@@ -228,6 +228,13 @@ class Scenario:
             if f.speed is not None and f.speed > self.plant.speed_max_rad_s:
                 raise ValueError(f"faults[{i}].speed = {f.speed!r} rad/s exceeds the "
                                  f"vehicle's speed_max_rad_s = {self.plant.speed_max_rad_s!r}")
+            if f.type == "intermittent" and f.period is not None and f.duty is not None and \
+                    f.period * min(f.duty, 1.0 - f.duty) < self.dt:
+                # shorter phases fall between the ticks: the rotor would come and go at the
+                # sampling's whim (a 1 ms period at dt = 1 ms is on or off by rounding)
+                raise ValueError(f"faults[{i}]: period {f.period!r} s with duty {f.duty!r} "
+                                 f"has a phase of {f.period * min(f.duty, 1.0 - f.duty):.3g} s, "
+                                 f"shorter than one step (dt = {self.dt!r} s)")
         if len(self.faults) > N_FAULT_STATE:
             raise ValueError(f"at most {N_FAULT_STATE} faults in one flight, got "
                              f"{len(self.faults)}")
