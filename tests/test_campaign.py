@@ -61,6 +61,17 @@ def spec_text(duration=8.0, healthy=4, faulty=4, chunk=3, vehicles='["physical"]
                        vehicles=vehicles, paths=paths)
 
 
+def test_a_pairs_partial_threshold_reaches_its_flights():
+    spec = parse_spec(spec_text().replace("robust_mssc = true",
+                                          "robust_mssc = true\npartial_threshold = 0.25"))
+    scn, _ = flight(spec, spec.groups[0], 5)
+    assert scn.partial_threshold == 0.25 and scn.partial_limit == 0.25
+    plain = parse_spec(spec_text())
+    default, _ = flight(plain, plain.groups[0], 5)
+    assert default.partial_threshold is None and default.partial_limit == pytest.approx(0.665,
+                                                                                        abs=1e-3)
+
+
 def test_valid_spec_groups_and_chunks():
     spec = parse_spec(spec_text(vehicles='["physical", "x500"]', paths='["paper", "hover"]'))
     assert [(g.vehicle, g.path) for g in spec.groups] == [
@@ -103,6 +114,11 @@ def test_valid_spec_groups_and_chunks():
     (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\ninertia_eror = 0.1"),
      "pairs[0].spin.inertia_eror"),
     (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\nki = 30.0"), "ki=30"),
+    (("robust_mssc = true", "robust_mssc = true\npartial_threshold = 1.2"),
+     "pairs[0].partial_threshold': input should be less than or equal to 1, got 1.2"),
+    (('controller = "spin"', 'controller = "aftc"\npartial_threshold = 0.3'),
+     "pairs.partial_threshold sets the spinning scheme's supervisor; pair 'spin' has "
+     "controller 'aftc'"),
 ])
 def test_spec_errors_name_key_and_value(change, needle):
     with pytest.raises(SpecError) as e:

@@ -334,6 +334,10 @@ BAD = [
     (["run", "--path", "circle", "--vehicle", "physical", "--duration", "5",
       "--fault-motor", "none", "--gyro-range", "0"], "'0'"),
     (["run", "--spin", "boost=0"], "needs --controller spin"),
+    (["run", "--partial-threshold", "0.3"], "--partial-threshold sets the spinning scheme's"),
+    (["run", "--controller", "spin", "--partial-threshold", "1.5"], "'1.5'"),
+    (["run", "--controller", "spin", "--partial-threshold", "nan"], "'nan'"),
+    (["run", "--controller", "spin", "--partial-threshold", "-0.1"], "'-0.1'"),
     (["run", "--controller", "spin", "--spin", "pair_onl=true"], "'pair_onl=true'"),
     (["run", "--controller", "spin", "--spin", "boost=abc"], "'abc'"),
     (["run", "--controller", "spin", "--spin", "boost=nan"], "nan"),
@@ -560,3 +564,24 @@ def test_a_spin_run_warns_when_the_lost_motors_steady_spin_is_beyond_the_limits(
     partial = [a.replace("type=loss,at=1", "type=loss,at=1,severity=0.2") for a in args]
     run(tmp_path, "--vehicle", "x500", *partial, name="partial")  # under its 0.29 limit
     assert "warning" not in capsys.readouterr().err
+
+
+def test_partial_threshold_decides_re_weighting_or_switching_off(tmp_path):
+    """--partial-threshold is the supervisor's partial limit: a 50 % loss on `physical`
+    (below its rule's 0.665) is re-weighted by default and at 0.6, and switches the rotor
+    off at 0.4."""
+    base = ["run", "--vehicle", "physical", "--controller", "spin", "--duration", "6",
+            "--fault", "motor=2,severity=0.5,at=5", "--no-figures"]
+    modes = {}
+    for limit in (None, "0.6", "0.4"):
+        out = tmp_path / f"o{limit}"
+        assert main([*base, *([] if limit is None else ["--partial-threshold", limit]),
+                     "--out", str(out)]) == 0
+        m = json.loads((out / "metrics.json").read_text())
+        assert m["isolated_motor"] == 2 and not m["crashed"]
+        modes[limit] = m["mode_after_switch"]
+        scn = json.loads((out / "scenario.json").read_text())
+        assert scn["partial_threshold"] == (None if limit is None else float(limit))
+    assert modes[None].startswith("motor 2 partly lost")
+    assert modes["0.6"].startswith("motor 2 partly lost")
+    assert modes["0.4"] == "motor 2 lost"

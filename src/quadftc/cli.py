@@ -134,6 +134,12 @@ def _parser() -> _Parser:
                    help="consecutive samples beyond the threshold before a fault is declared "
                         "(default: 1; 2 for the paper detector with --controller spin)")
     r.add_argument("--switch-delay", type=_number("switch delay [s]", 0.0, hi=60.0), default=0.0)
+    r.add_argument("--partial-threshold", type=_number("partial threshold", 0.0, hi=1.0),
+                   default=None,
+                   help="with --controller spin: an isolated loss whose estimated lost fraction "
+                        "is below this re-weights the four rotors; at or above it the rotor is "
+                        "switched off (default: the vehicle's partial-loss limit, docs/gains.md; "
+                        "0: every isolation a complete loss)")
     r.add_argument("--spin", action="append", default=None, metavar="KEY=VALUE,...",
                    help="with --controller spin: the spinning controller's settings, any field "
                         "of SpinConfig, e.g. pair_only=true,boost=0 (repeatable; values are "
@@ -374,6 +380,9 @@ def _scenario_from_args(a: argparse.Namespace):
     persistence = a.persistence or (2 if spin and kind == "paper" else 1)
     if a.spin and not spin:
         raise InputError("--spin sets the spinning controller; it needs --controller spin")
+    if a.partial_threshold is not None and not spin:
+        raise InputError("--partial-threshold sets the spinning scheme's supervisor; it needs "
+                         "--controller spin")
     try:
         spin_cfg = _spin_from_args(a.spin)
         vehicle = load_vehicle(a.vehicle)
@@ -401,6 +410,7 @@ def _scenario_from_args(a: argparse.Namespace):
             mssc=mssc,
             scheme=a.controller,
             switch_delay=a.switch_delay,
+            partial_threshold=a.partial_threshold,
             spin=spin_cfg,
             path=path,
             duration=a.duration,

@@ -194,11 +194,15 @@ class Pair:
     detector: Literal["paper", "rate"] = "paper"
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] | None = None
     incremental_tau_s: Annotated[float, bounds(0.0, 1.0)] | None = None
+    partial_threshold: Annotated[float, bounds(0.0, 1.0)] | None = None
     spin: SpinConfig = SpinConfig()
 
     def __post_init__(self) -> None:
         if not (0 < len(self.name) <= 200 and self.name.isprintable()):
             raise ValueError(f"pairs.name must be 1-200 printable characters, got {self.name!r}")
+        if self.partial_threshold is not None and self.controller != "spin":
+            raise ValueError(f"pairs.partial_threshold sets the spinning scheme's supervisor; "
+                             f"pair {self.name!r} has controller {self.controller!r}")
 
 
 @frozen
@@ -468,6 +472,7 @@ def flight(spec: Spec, group: Group, i: int) -> tuple[Scenario, dict[str, Any]]:
         mssc=_mssc(pr, nominal), spin=pr.spin,
         scheme=pr.controller, path=_path(group.path), duration=spec.campaign.duration_s,
         seed=noise_seed, log_every=0, wind=wind, switch_delay=delay,
+        partial_threshold=pr.partial_threshold,
     )
     row = {"group": group.index, "pair": pr.name, "controller": pr.controller,
            "observer": pr.observer, "detector": pr.detector,
