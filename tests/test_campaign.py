@@ -359,9 +359,15 @@ def test_campaign_prints_its_plan_and_refuses_what_memory_cannot_hold(tmp_path, 
                                                                        monkeypatch):
     p = tmp_path / "s.toml"
     p.write_text(spec_text(healthy=2, faulty=0))
+    C.load_core()  # compiled or read by this process, however the tests were ordered
     assert main(["campaign", str(p), "--out", str(tmp_path / "ok")]) == 0
     err = capsys.readouterr().err
     assert "2 flights (2 to fly), about" in err and "MiB of memory" in err
+    assert "compiled the core" not in err  # loaded in this process already: under 1 s
+    monkeypatch.setattr(C, "load_core", lambda: 97.4)  # as a first run after an install
+    assert main(["campaign", str(p), "--out", str(tmp_path / "first")]) == 0
+    err = capsys.readouterr().err
+    assert err.index("compiled the core in 97 s") < err.index("2 flights (2 to fly), about")
     monkeypatch.setattr(C, "available_memory", lambda: 1000)
     rc = main(["campaign", str(p), "--out", str(tmp_path / "big")])
     err = capsys.readouterr().err

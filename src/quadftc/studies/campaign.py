@@ -778,6 +778,15 @@ def plan(spec: Spec, todo_flights: int) -> dict[str, float]:
     return {"flights": float(todo_flights), "seconds": seconds, "memory_bytes": float(memory)}
 
 
+def load_core() -> float:
+    """Load the compiled batch core (compiling it on a first run after an install or an
+    upgrade, 1-2 min; later runs read it from numba's cache), so that the plan's estimate is
+    of the flights alone; returns the seconds it took."""
+    t0 = time.perf_counter()
+    simulate_batch([Scenario(duration=0.002, log_every=0)] * 2)
+    return time.perf_counter() - t0
+
+
 def run_campaign_cli(spec_file: str, out: Path, scheduler: str | None, say) -> int:
     """`quadftc campaign`: validate, plan (refuse what does not fit), run, summarise."""
     from .summary import write_summary
@@ -793,6 +802,11 @@ def run_campaign_cli(spec_file: str, out: Path, scheduler: str | None, say) -> i
                         f"{avail / 2**30:.1f} GiB available")
     client = None if scheduler is None else _client(scheduler)
     try:
+        if todo:
+            load = load_core()
+            if load >= 1.0:
+                print(f"quadftc campaign: compiled the core in {load:.0f} s (once per "
+                      f"install; read from the cache after)", file=sys.stderr)
         print(f"quadftc campaign: {spec.n_flights} flights ({todo} to fly), about "
               f"{p['seconds']:.0f} s on this machine's cores, "
               f"{p['memory_bytes'] / 2**20:.0f} MiB of memory", file=sys.stderr)
