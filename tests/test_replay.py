@@ -95,7 +95,10 @@ def _csv_log(folder: Path, landed: int = 0, drop: str | None = None) -> None:
     ("not_ulog", "not a ULog file"), ("truncated", "no logged data"), ("missing_topic",
                                                               "vehicle_land_detected"),
     ("ground_only", "airborne"), ("vehicle", "vehicle"), ("labels", "not in"),
-    ("no_throttle_map", "throttle_map"), ("missing", "does not exist")])
+    ("no_throttle_map", "throttle_map"), ("missing", "does not exist"),
+    ("channels_count", "--motor-channels '1,2,3'"), ("channels_range", "outside 1-16"),
+    ("channels_twice", "given twice"), ("channels_word", "--motor-channels 'a,b,c,d'"),
+    ("channels_idle", "no field 'output[4]'")])
 def test_bad_replay_inputs_exit_2_with_one_line(tmp_path, capsys, case, needle):
     src = tmp_path / "in"
     src.mkdir()
@@ -124,6 +127,12 @@ def test_bad_replay_inputs_exit_2_with_one_line(tmp_path, capsys, case, needle):
         args = [str(src), "--vehicle", "physical"]
     elif case == "missing":
         args = [str(src / "nothing.ulg")]
+    elif case.startswith("channels"):
+        _csv_log(src)
+        given = {"channels_count": "1,2,3", "channels_range": "1,2,3,17",
+                 "channels_twice": "1,2,2,4", "channels_word": "a,b,c,d",
+                 "channels_idle": "5,6,7,8"}[case]  # the log has no output[4..7]
+        args = [str(src), f"--motor-channels={given}"]
     out = tmp_path / "out"
     assert main(["replay", *args, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -156,10 +165,13 @@ def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
                  "--no-figures"]) == 0
     m = json.loads((out / "f" / "metrics.json").read_text())
     assert set(m) == {"log", "detector", "loss_threshold", "grid_dt_s", "gyro_noise_rad_s",
-                      "command_topic", "command_instance", "detected", "detection_time_s",
+                      "command_topic", "command_instance", "motor_channels",
+                      "motor_channels_from", "detected", "detection_time_s",
                       "isolated_motor", "estimated_effectiveness", "airborne_s",
                       "fault_time_s", "fault_motor",
                       "false_alarm", "detection_delay_s", "isolation_correct"}
+    assert m["motor_channels"] == [1, 2, 3, 4] and "no output functions" in \
+        m["motor_channels_from"]
     assert m["detector"] == "rate" and m["loss_threshold"] == pytest.approx(0.1)
     assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4
     assert m["isolation_correct"] is True and len(m["estimated_effectiveness"]) == 4

@@ -234,24 +234,25 @@ def test_outputs_that_never_move_give_way_to_actuator_motors_or_refuse_the_log(t
 def test_the_instance_rule_picks_the_largest_spread_and_the_lowest_on_a_tie():
     from quadftc.replay.logs import motor_instance
 
+    def pick(by_id):
+        return motor_instance("actuator_outputs", by_id)[0]
+
     def inst(*rng):
         t = np.arange(3)
         return {"timestamp": t, **{f"output[{i}]": np.array([1000.0, 1000.0 + r, 1000.0])
                                    for i, r in enumerate(rng)}}
 
-    assert motor_instance("actuator_outputs", {0: inst(0, 0, 0, 0), 1: inst(5, 5, 5, 5),
-                                               2: inst(1, 1, 1, 1)}) == 1
-    assert motor_instance("actuator_outputs", {2: inst(3, 0, 0, 0), 1: inst(0, 0, 0, 3)}) == 1
-    assert motor_instance("actuator_outputs", {0: {"timestamp": np.arange(3)},
-                                               1: inst(0, 0, 0, 0)}) == 1  # a field missing
+    assert pick({0: inst(0, 0, 0, 0), 1: inst(5, 5, 5, 5), 2: inst(1, 1, 1, 1)}) == 1
+    assert pick({2: inst(3, 0, 0, 0), 1: inst(0, 0, 0, 3)}) == 1
+    assert pick({0: {"timestamp": np.arange(3)}, 1: inst(0, 0, 0, 0)}) == 1  # a field missing
     servos = {"timestamp": np.arange(3), **{f"output[{i}]": np.full(3, 2000.0) for i in range(4)}}
-    assert motor_instance("actuator_outputs", {0: servos, 1: inst(5, 5, 5, 5)}) == 1  # ranges
+    assert pick({0: servos, 1: inst(5, 5, 5, 5)}) == 1  # ranges
     one = {"timestamp": np.arange(1), **{f"output[{i}]": np.array([1500.0]) for i in range(4)}}
-    assert motor_instance("actuator_outputs", {0: one, 1: servos}) == 1  # one sample: no range
+    assert pick({0: one, 1: servos}) == 1  # one sample: no range
     holed = inst(9, 9, 9, 9)
     holed["output[0]"][0] = np.nan  # a gap in the samples: the range of the finite ones
-    assert motor_instance("actuator_outputs", {0: holed, 1: inst(5, 5, 5, 5)}) == 0
-    assert motor_instance("actuator_outputs", {0: inst(1, 1, 1, 1), 1: holed}) == 1
+    assert pick({0: holed, 1: inst(5, 5, 5, 5)}) == 0
+    assert pick({0: inst(1, 1, 1, 1), 1: holed}) == 1
 
 
 def _ulog_on_instance(src: Path, dst: Path, idle: float, moving: bool) -> None:
@@ -261,30 +262,17 @@ def _ulog_on_instance(src: Path, dst: Path, idle: float, moving: bool) -> None:
     multi_id, uint16 msg_id, name), 'D' holds one sample (uint16 msg_id, the struct)."""
     import struct
 
+    import ulog_edit
+
     data = src.read_bytes()
-    out, pos, ids, fmt_off = [data[:16]], 16, set(), None
-    records = []
-    while pos + 3 <= len(data):
-        size, kind = struct.unpack_from("<HB", data, pos)
-        records.append((chr(kind), data[pos + 3:pos + 3 + size]))
-        pos += 3 + size
+    out, ids = [data[:16]], set()
+    records = ulog_edit.records(data)
+    fmt_off = ulog_edit.outputs_offset(records)
     for kind, body in records:
         if kind == "A":
             ids.add(struct.unpack_from("<H", body, 1)[0])
-        if kind == "F" and body.startswith(b"actuator_outputs:"):
-            sizes = {"uint64_t": 8, "uint32_t": 4, "float": 4, "uint8_t": 1}
-            fmt_off = 0
-            for item in body.split(b":", 1)[1].decode().rstrip(";").split(";"):
-                kind_, name = item.split(" ")
-                if name == "output":
-                    break
-                fmt_off += sizes[kind_.split("[")[0]]
     new_id, old_id = max(ids) + 1, None
-    assert fmt_off is not None
-
-    def rec(kind: str, body: bytes) -> bytes:
-        return struct.pack("<HB", len(body), ord(kind)) + body
-
+    rec = ulog_edit.record
     for kind, body in records:
         out.append(rec(kind, body))
         if kind == "A" and body[3:] == b"actuator_outputs" and body[0] == 0:

@@ -218,6 +218,10 @@ def _parser() -> _Parser:
     rp.add_argument("--loss-threshold", type=_number("loss threshold", 0.0, lo_open=True,
                                                      hi=1.0), default=None,
                     help="rate detector threshold (default: the rule, from the log's gyro noise)")
+    rp.add_argument("--motor-channels", default=None, metavar="C1,C2,C3,C4",
+                    help="actuator_outputs channels (1-based) of motors 1-4, e.g. 5,6,7,8 "
+                    "(default: from the log's PWM_*_FUNCn / MOT_ORDERING parameters, else "
+                    "1,2,3,4; docs/replay.md)")
     rp.add_argument("--no-figures", action="store_true")
     rp.add_argument("--out", default="out/replay", help="output folder (default: out/replay)")
 
@@ -579,9 +583,11 @@ def _cmd_replay(a: argparse.Namespace) -> int:
     from .plant.vehicle import load_vehicle
     from .replay import core, logs
     from .replay import report as rep
+    from .replay.channels import parse_channels
 
     if a.detector == "paper" and a.loss_threshold is not None:
         raise InputError("--loss-threshold is the rate detector's")
+    channels = parse_channels(a.motor_channels) if a.motor_channels is not None else None
     vehicle = load_vehicle(a.vehicle)
     src = Path(a.log)
     labels = rep.read_labels(Path(a.labels)) if a.labels else {}
@@ -603,7 +609,8 @@ def _cmd_replay(a: argparse.Namespace) -> int:
     with tqdm(total=len(found), unit="log", file=sys.stderr, dynamic_ncols=True,
               disable=None if folder else True) as bar:
         for name, where in found:
-            lg = (logs.read_csv_folder(where, name) if where.is_dir() else logs.read_ulog(where))
+            lg = (logs.read_csv_folder(where, name, channels) if where.is_dir()
+                  else logs.read_ulog(where, channels))
             r = core.replay(lg, vehicle, a.detector, a.loss_threshold)
             results.append((name, r, labels.get(name)))
             bar.update(1)

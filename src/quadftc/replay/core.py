@@ -87,6 +87,8 @@ class Prepared:
     gyro_noise_rad_s: float
     command_topic: str  # where cmd came from: actuator_outputs or actuator_motors
     command_instance: int = 0  # the topic's instance (logs.MULTI: the one that moves)
+    motor_channels: tuple[int, ...] | None = None  # actuator_outputs' channels, 1-based
+    motor_channels_from: str | None = None  # where that map came from (channels.py)
 
 
 def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -151,8 +153,11 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     active = air.copy()
     for k in start:
         active[k:k + int(SETTLE_S / dt)] = False
+    outputs = topic == "actuator_outputs"
     return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic,
-                    log.instances.get(topic, 0))
+                    log.instances.get(topic, 0),
+                    tuple(c + 1 for c in log.channels.channels) if outputs else None,
+                    log.channels.source if outputs else None)
 
 
 def command_topic(log: Log) -> str:
@@ -177,7 +182,8 @@ def _command_speeds(log: Log, tm: ThrottleMap, topic: str) -> np.ndarray:
     or PX4's normalised commands through its thrust model (the log's THR_MDL_FAC where it
     holds one, else the vehicle file's) and then the map."""
     if topic == "actuator_outputs":
-        pwm = np.stack([log.field(topic, f"output[{i}]") for i in range(N_ROTORS)], axis=1)
+        pwm = np.stack([log.field(topic, f"output[{c}]") for c in log.channels.channels],
+                       axis=1)
         if not np.isfinite(pwm).all():
             raise InputError(f"log {log.name!r}: an actuator output is not finite")
         return tm.speed(pwm)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .._schema import InputError
+from .channels import IDENTITY, Channels, motor_channels
 
 REQUIRED = {
     "vehicle_angular_velocity": ("timestamp", "xyz[0]", "xyz[1]", "xyz[2]"),
@@ -32,8 +33,9 @@ COMMANDS = {
 }
 NAN_READ = {"actuator_motors": "control["}
 # PX4 publishes one actuator_outputs instance per output driver (the IO board's MAIN, the FMU's
-# AUX, UAVCAN), and the motors may be on any of them: the instance replayed is the one whose
-# output[0..3] move (`motor_instance`). Every other topic: instance 0.
+# AUX, UAVCAN), and the motors may be on any of its channels (channels.py): the instance and
+# channel map replayed are the ones whose motor channels move (`motor_instance`). Every other
+# topic: instance 0.
 MULTI = ("actuator_outputs",)
 OPTIONAL = {"vehicle_local_position": ("timestamp", "x", "y", "z", "vx", "vy", "vz")}
 WANTED = (*REQUIRED, *COMMANDS, *OPTIONAL)
@@ -51,6 +53,7 @@ class Log:
     topics: dict[str, dict[str, np.ndarray]]
     params: dict[str, float] = field(default_factory=dict)
     instances: dict[str, int] = field(default_factory=dict)  # MULTI topic -> instance read
+    channels: Channels = IDENTITY  # actuator_outputs' channels of motors 1-4
 
     def times(self, topic: str, field: str = "timestamp") -> np.ndarray:
         """Seconds since start_us of a topic's timestamps (timestamp_sample where asked)."""
@@ -91,15 +94,26 @@ def _spread(data: dict[str, np.ndarray], fields: tuple[str, ...]) -> float:
     return total
 
 
-def motor_instance(topic: str, instances: dict[int, dict[str, np.ndarray]]) -> int:
-    """Which instance of a MULTI topic carries the motors: the one whose command fields move
-    the most over the log (`_spread`); the lowest on a tie."""
-    return max(sorted(instances), key=lambda k: (_spread(instances[k], COMMANDS[topic]), -k))
+def output_fields(ch: Channels) -> tuple[str, ...]:
+    """actuator_outputs' fields read for a channel map: timestamp, then motors 1-4."""
+    return ("timestamp", *(f"output[{c}]" for c in ch.channels))
 
 
-def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
+def motor_instance(topic: str, instances: dict[int, dict[str, np.ndarray]],
+                   maps: tuple[Channels, ...] = (IDENTITY,)) -> tuple[int, Channels]:
+    """Which instance of a MULTI topic, and which of the candidate channel maps, carry the
+    motors: the pair whose motor fields move the most over the log (`_spread`); the lowest
+    instance, then the first map, on a tie."""
+    pairs = [(k, j) for k in sorted(instances) for j in range(len(maps))]
+    k, j = max(pairs, key=lambda kj: (_spread(instances[kj[0]], output_fields(maps[kj[1]])),
+                                      -kj[0], -kj[1]))
+    return k, maps[j]
+
+
+def _check(topics: dict[str, dict[str, np.ndarray]], where: str, ch: Channels | str) -> None:
     """Every REQUIRED topic usable, and at least one of COMMANDS: an unusable command topic
-    is dropped when the other is usable (the other is replayed). OPTIONAL topics that lack a
+    is dropped when the other is usable (the other is replayed); actuator_outputs is read on
+    the channels ch, unusable where ch is why no map was found. OPTIONAL topics that lack a
     field are dropped."""
     for topic, fields in REQUIRED.items():
         if topic not in topics:
@@ -112,7 +126,11 @@ def _check(topics: dict[str, dict[str, np.ndarray]], where: str) -> None:
     if not present:
         raise InputError(f"{where}: topic {' or '.join(repr(t) for t in COMMANDS)} is missing "
                          f"(replay needs one of them and {', '.join(REQUIRED)})")
-    problems = {t: _problem(t, topics[t], COMMANDS[t]) for t in present}
+    read: dict[str, tuple[str, ...]] = {**COMMANDS}
+    if isinstance(ch, Channels):
+        read["actuator_outputs"] = output_fields(ch)
+    problems = {t: (f"topic {t!r}: {ch}" if t == "actuator_outputs" and isinstance(ch, str)
+                    else _problem(t, topics[t], read[t])) for t in present}
     if all(problems.values()):
         raise InputError(f"{where}: {problems[present[0]]}")
     for topic, why in problems.items():
@@ -127,7 +145,9 @@ def _signed(a: np.ndarray) -> np.ndarray:
     return a.astype(np.int64) if a.dtype.kind in "ui" else a
 
 
-def read_ulog(file: Path) -> Log:
+def read_ulog(file: Path, channels: Channels | None = None) -> Log:
+    """A ULog's topics and parameters; actuator_outputs on the user's channels, else on the
+    channel map its parameters give (channels.motor_channels)."""
     try:
         from pyulog import ULog
     except ImportError:
@@ -157,21 +177,29 @@ def read_ulog(file: Path) -> Log:
                                                         for k, v in d.data.items()}
         elif d.multi_id == 0 and d.name in wanted:
             topics[d.name] = {k: _signed(np.asarray(v)) for k, v in d.data.items()}
-    instances = _pick_instances(multi, topics)
-    _check(topics, f"log {file.name!r}")
     params = {k: float(v) for k, v in ulog.initial_parameters.items()
               if isinstance(v, int | float) and np.isfinite(v)}
-    return Log(file.name, int(ulog.start_timestamp), topics, params, instances)
+    instances, ch = _pick_instances(multi, topics,
+                                    [channels] if channels else motor_channels(params))
+    _check(topics, f"log {file.name!r}", ch)
+    return Log(file.name, int(ulog.start_timestamp), topics, params, instances,
+               ch if isinstance(ch, Channels) else IDENTITY)
 
 
 def _pick_instances(multi: dict[str, dict[int, dict[str, np.ndarray]]],
-                    topics: dict[str, dict[str, np.ndarray]]) -> dict[str, int]:
-    """Put each MULTI topic's motor instance into topics; returns topic -> instance."""
-    picked = {}
+                    topics: dict[str, dict[str, np.ndarray]], maps: list[Channels] | str
+                    ) -> tuple[dict[str, int], Channels | str]:
+    """Put each MULTI topic's motor instance into topics; returns topic -> instance and the
+    channel map picked among maps (or maps, the reason there is none)."""
+    picked: dict[str, int] = {}
+    ch: Channels | str = maps if isinstance(maps, str) else maps[0]
     for topic, by_id in multi.items():
-        picked[topic] = motor_instance(topic, by_id)
+        if isinstance(maps, str):
+            picked[topic] = min(by_id)
+        else:
+            picked[topic], ch = motor_instance(topic, by_id, tuple(maps))
         topics[topic] = by_id[picked[topic]]
-    return picked
+    return picked, ch
 
 
 def _csv_files(folder: Path) -> dict[str, dict[str, dict[int, Path]]]:
@@ -186,8 +214,10 @@ def _csv_files(folder: Path) -> dict[str, dict[str, dict[int, Path]]]:
     return found
 
 
-def read_csv_folder(folder: Path, log: str | None = None) -> Log:
-    """The topics of one log in a ulog2csv folder (`log`: its name; None = the only one)."""
+def read_csv_folder(folder: Path, log: str | None = None,
+                    channels: Channels | None = None) -> Log:
+    """The topics of one log in a ulog2csv folder (`log`: its name; None = the only one);
+    actuator_outputs on the user's channels, else output[0..3] (no parameters in a folder)."""
     found = _csv_files(folder)
     if not found:
         raise InputError(f"folder {str(folder)!r} holds no ulog2csv files of the topics "
@@ -204,9 +234,9 @@ def read_csv_folder(folder: Path, log: str | None = None) -> Log:
             multi[topic] = {k: _read_csv(f, NAN_READ.get(topic)) for k, f in files.items()}
         else:
             topics[topic] = _read_csv(files[0], NAN_READ.get(topic))
-    instances = _pick_instances(multi, topics)
-    _check(topics, f"log {log!r}")
-    return Log(log, 0, topics, instances=instances)
+    instances, ch = _pick_instances(multi, topics, [channels or IDENTITY])
+    _check(topics, f"log {log!r}", ch)
+    return Log(log, 0, topics, instances=instances, channels=channels or IDENTITY)
 
 
 def _read_csv(f: Path, nan_prefix: str | None = None) -> dict[str, np.ndarray]:
@@ -234,13 +264,13 @@ def _read_csv(f: Path, nan_prefix: str | None = None) -> dict[str, np.ndarray]:
     return out
 
 
-def load_log(path: Path) -> Log:
+def load_log(path: Path, channels: Channels | None = None) -> Log:
     """A ULog file, or a ulog2csv folder holding one log."""
     if path.is_dir():
-        return read_csv_folder(path)
+        return read_csv_folder(path, channels=channels)
     if not path.exists():
         raise InputError(f"log {str(path)!r} does not exist")
-    return read_ulog(path)
+    return read_ulog(path, channels)
 
 
 def logs_in_folder(folder: Path) -> list[tuple[str, Path]]:

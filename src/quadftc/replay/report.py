@@ -71,6 +71,8 @@ def metrics(rp: Replay, label: Label | None) -> dict:
         "loss_threshold": rp.detector.loss_threshold if rp.detector.kind == "rate" else None,
         "grid_dt_s": p.dt, "gyro_noise_rad_s": finite_or_none(p.gyro_noise_rad_s),
         "command_topic": p.command_topic, "command_instance": p.command_instance,
+        "motor_channels": list(p.motor_channels) if p.motor_channels else None,
+        "motor_channels_from": p.motor_channels_from,
         "detected": rp.detected, "detection_time_s": finite_or_none(rp.detection_time_s),
         "isolated_motor": rp.isolated_motor,
         "estimated_effectiveness": [finite_or_none(e) for e in rp.estimated_effectiveness],
