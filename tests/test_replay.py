@@ -262,6 +262,7 @@ def test_one_ulog_file_gets_a_replay_md(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     md = (out / "REPLAY.md").read_text()
     assert f"| `{name}.ulg` | {m['airborne_s']:.1f} | {m['detection_time_s']:.3f} | 1 |" in md
+    assert md.splitlines()[-1].endswith("| actuator_outputs 0: 1, 2, 3, 4 |")
 
 
 def test_false_alarms_per_hour_count_the_labelled_flights_hours(tmp_path):

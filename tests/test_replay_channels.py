@@ -239,6 +239,7 @@ def test_quadftc_replay_reads_the_users_channels(tmp_path, flight, capsys):
                                                                  "--motor-channels 5,6,7,8")
     assert (mb["isolated_motor"], mb["detection_time_s"]) == (ma["isolated_motor"],
                                                               ma["detection_time_s"])
+    assert "| actuator_outputs 0: 5, 6, 7, 8 |" in (tmp_path / "out_b" / "REPLAY.md").read_text()
     capsys.readouterr()
     assert main(["replay", str(tmp_path / "b"), "--out", str(tmp_path / "out_c")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -101,6 +101,19 @@ def test_folder_summary_of_hand_made_rows():
     assert none["detection_delay_s"] is None and none["isolation_rate"] is None
 
 
+def test_replay_md_names_each_logs_command_topic_instance_and_channels():
+    from quadftc.replay.report import markdown
+
+    m = dict(metrics(fake(), None), log="a")  # actuator_motors, instance 2: no channels
+    row = next(line for line in markdown([m], None, "x450", "rate").splitlines()
+               if line.startswith("| `a`"))
+    assert row == "| `a` | 0.7 | 0.550 | 3 | 1.00 / 0.99 / 0.10 / 0.97 | actuator_motors 2 |"
+    m2 = dict(m, command_topic="actuator_outputs", command_instance=1,
+              motor_channels=[10, 9, 12, 11])
+    assert markdown([m2], None, "x450", "rate").splitlines()[-1].endswith(
+        "| actuator_outputs 1: 10, 9, 12, 11 |")
+
+
 def test_table_csv_is_exactly_one_row_per_log_with_blank_unknowns(tmp_path):
     a = dict(metrics(fake(), Label("a", 0.5, 3)), log="a")
     b = dict(metrics(fake(detected_at=None, motor=None), None), log="b")

@@ -192,13 +192,14 @@ def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -
            "(docs/replay.md). The alarm time is in seconds since the ULog header's "
            "start_timestamp. The effectiveness is 1 minus the estimated lost fraction, "
            "averaged 50-150 ms after the alarm (without an alarm: at the end of the airborne "
-           "part).", ""]
+           "part). Commands: the topic and instance the motor commands were read from, and "
+           "for actuator_outputs the channels (1-based) of motors 1-4.", ""]
     head = "| Log | Airborne [s] | Alarm [s] | Motor |"
     rule = "|---|---|---|---|"
     if labelled:
         head += " Fault [s], motor | Delay [ms] | Verdict |"
         rule += "---|---|---|"
-    out += [head + " Effectiveness 1-4 |", rule + "---|"]
+    out += [head + " Effectiveness 1-4 | Commands |", rule + "---|---|"]
     for r in rows:
         cells = [f"`{r['log']}`", num(r["airborne_s"], ".1f"),
                  num(r["detection_time_s"], ".3f") if r["detected"] else "no alarm",
@@ -213,6 +214,9 @@ def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -
                 cells += [f"{r['fault_time_s']:.3f}, {r['fault_motor']}",
                           num(None if delay is None else 1e3 * delay, ".1f"), verdict]
         cells.append(" / ".join(num(e, ".2f") for e in r["estimated_effectiveness"]))
+        cells.append(f"{r['command_topic']} {r['command_instance']}" + (
+            f": {', '.join(str(c) for c in r['motor_channels'])}" if r.get("motor_channels")
+            else ""))
         out.append("| " + " | ".join(cells) + " |")
     if summ is not None:
         out += ["", f"Detected in {summ['detected']} of {summ['logs']} logs, "
