@@ -12,7 +12,14 @@ from ulog_edit import outputs_offset, record, records
 
 from quadftc import InputError, simulate
 from quadftc.replay import read_csv_folder, replay
-from quadftc.replay.channels import BETAFLIGHT, IDENTITY, Channels, motor_channels, parse_channels
+from quadftc.replay.channels import (
+    BETAFLIGHT,
+    IDENTITY,
+    Channels,
+    airframe_problem,
+    motor_channels,
+    parse_channels,
+)
 from quadftc.replay.core import prepare
 from quadftc.replay.export import write_px4_csv
 
@@ -59,6 +66,18 @@ def test_the_channel_map_of_each_parameter_rule():
 ])
 def test_a_map_that_cannot_be_replayed_says_why(params, needle):
     assert motor_channels(params) == needle
+
+
+def test_an_airframe_that_is_not_a_quadrotor_is_named():
+    assert airframe_problem({}) is None
+    assert airframe_problem({"MAV_TYPE": 2.0, "CA_ROTOR_COUNT": 4.0}) is None
+    assert airframe_problem({"MAV_TYPE": 20.0}) is None  # a quad tailsitter
+    assert airframe_problem({"MAV_TYPE": 13.0}) == ("parameter MAV_TYPE = 13 (hexarotor): "
+                                                    "quadftc replays quadrotors")
+    assert airframe_problem({"MAV_TYPE": 2.0, "CA_ROTOR_COUNT": 6.0}) == (
+        "parameter CA_ROTOR_COUNT = 6: quadftc replays 4 rotors")
+    assert airframe_problem({"MAV_TYPE": 14.0, "CA_ROTOR_COUNT": 4.0}).startswith(
+        "parameter MAV_TYPE = 14 (octorotor)")
 
 
 def test_user_channels_are_parsed_1_based():
@@ -182,6 +201,9 @@ def test_a_ulog_whose_parameters_move_the_motors_replays_as_the_original(tmp_pat
     src = SHARED / name / f"{name}.ulg"
     _ulog_rewired(src, tmp_path / "moved.ulg", channels, params)
     _ulog_rewired(src, tmp_path / "bare.ulg", channels, {})
+    _ulog_rewired(src, tmp_path / "hex.ulg", channels, {**params, "MAV_TYPE": 13})
+    with pytest.raises(InputError, match="log 'hex.ulg': parameter MAV_TYPE = 13 \\(hexarotor\\)"):
+        read_ulog(tmp_path / "hex.ulg")
     a, b = read_ulog(src), read_ulog(tmp_path / "moved.ulg")
     assert (a.channels, b.channels) == (IDENTITY, Channels(channels, source))
     ra, rb = replay(a, X450), replay(b, X450)

@@ -24,6 +24,26 @@ BETAFLIGHT = (1, 2, 3, 0)  # MOT_ORDERING = 1: the channel of motors 1-4
 _FUNC = re.compile(r"([A-Z0-9_]+)_FUNC(\d+)")
 
 
+# MAVLink's MAV_TYPE of airframes that are not a four-rotor multicopter (PX4's MAV_TYPE
+# parameter; 2 = quadrotor). Others (generic, quad tailsitter, ...) are let through.
+NOT_A_QUAD = {1: "fixed wing", 3: "coaxial helicopter", 4: "helicopter", 13: "hexarotor",
+              14: "octorotor", 15: "tricopter", 19: "two-rotor tailsitter", 21: "tiltrotor",
+              29: "dodecarotor"}
+
+
+def airframe_problem(params: dict[str, float]) -> str | None:
+    """Why a log's airframe is not one quadftc replays (its MAV_TYPE, or a rotor count other
+    than 4 in PX4's control allocation, CA_ROTOR_COUNT), or None."""
+    kind = params.get("MAV_TYPE")
+    if kind in NOT_A_QUAD:
+        return (f"parameter MAV_TYPE = {int(kind)} ({NOT_A_QUAD[int(kind)]}): quadftc replays "
+                f"quadrotors")
+    rotors = params.get("CA_ROTOR_COUNT")
+    if rotors is not None and rotors != N_ROTORS:
+        return f"parameter CA_ROTOR_COUNT = {rotors:g}: quadftc replays {N_ROTORS} rotors"
+    return None
+
+
 @dataclass(frozen=True)
 class Channels:
     """channels[k]: the 0-based actuator_outputs index driving motor k + 1; source: where

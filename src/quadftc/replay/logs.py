@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .._schema import InputError
-from .channels import IDENTITY, Channels, motor_channels
+from .channels import IDENTITY, Channels, airframe_problem, motor_channels
 
 REQUIRED = {
     "vehicle_angular_velocity": ("timestamp", "xyz[0]", "xyz[1]", "xyz[2]"),
@@ -179,6 +179,9 @@ def read_ulog(file: Path, channels: Channels | None = None) -> Log:
             topics[d.name] = {k: _signed(np.asarray(v)) for k, v in d.data.items()}
     params = {k: float(v) for k, v in ulog.initial_parameters.items()
               if isinstance(v, int | float) and np.isfinite(v)}
+    why = airframe_problem(params)
+    if why:
+        raise InputError(f"log {file.name!r}: {why}")
     instances, ch = _pick_instances(multi, topics,
                                     [channels] if channels else motor_channels(params))
     _check(topics, f"log {file.name!r}", ch)
