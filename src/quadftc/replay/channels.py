@@ -52,6 +52,11 @@ class Channels:
     channels: tuple[int, ...]
     source: str
 
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """actuator_outputs' fields this map reads: timestamp, then motors 1-4."""
+        return ("timestamp", *(f"output[{c}]" for c in self.channels))
+
 
 IDENTITY = Channels(tuple(range(N_ROTORS)), "output[0..3] in PX4's motor order (no output "
                     "functions in the log)")

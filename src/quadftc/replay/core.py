@@ -63,6 +63,7 @@ from ..plant.model import (
     to_body,
 )
 from ..plant.vehicle import N_ROTORS, ThrottleMap, Vehicle
+from .channels import Channels
 from .logs import COMMANDS, Log
 
 MIN_DT_S, MAX_DT_S = 1e-4, 0.05  # the grid: 10 kHz to 20 Hz
@@ -87,8 +88,16 @@ class Prepared:
     gyro_noise_rad_s: float
     command_topic: str  # where cmd came from: actuator_outputs or actuator_motors
     command_instance: int = 0  # the topic's instance (logs.MULTI: the one that moves)
-    motor_channels: tuple[int, ...] | None = None  # actuator_outputs' channels, 1-based
-    motor_channels_from: str | None = None  # where that map came from (channels.py)
+    channels: Channels | None = None  # actuator_outputs' map of motors 1-4 (None: motors)
+
+    @property
+    def motor_channels(self) -> tuple[int, ...] | None:
+        """The channels of motors 1-4, 1-based as PX4 numbers its outputs."""
+        return None if self.channels is None else tuple(c + 1 for c in self.channels.channels)
+
+    @property
+    def motor_channels_from(self) -> str | None:
+        return None if self.channels is None else self.channels.source
 
 
 def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -153,11 +162,9 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
     active = air.copy()
     for k in start:
         active[k:k + int(SETTLE_S / dt)] = False
-    outputs = topic == "actuator_outputs"
     return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic,
                     log.instances.get(topic, 0),
-                    tuple(c + 1 for c in log.channels.channels) if outputs else None,
-                    log.channels.source if outputs else None)
+                    log.channels if topic == "actuator_outputs" else None)
 
 
 def command_topic(log: Log) -> str:

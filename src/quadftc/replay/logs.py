@@ -28,7 +28,7 @@ REQUIRED = {
 # motor stopped or disarmed; NaN is read in its control fields only (NAN_READ: topic ->
 # the fields' prefix), nowhere else.
 COMMANDS = {
-    "actuator_outputs": ("timestamp", "output[0]", "output[1]", "output[2]", "output[3]"),
+    "actuator_outputs": IDENTITY.fields,  # the default map's; a log's map may read others
     "actuator_motors": ("timestamp", "control[0]", "control[1]", "control[2]", "control[3]"),
 }
 NAN_READ = {"actuator_motors": "control["}
@@ -94,18 +94,13 @@ def _spread(data: dict[str, np.ndarray], fields: tuple[str, ...]) -> float:
     return total
 
 
-def output_fields(ch: Channels) -> tuple[str, ...]:
-    """actuator_outputs' fields read for a channel map: timestamp, then motors 1-4."""
-    return ("timestamp", *(f"output[{c}]" for c in ch.channels))
-
-
 def motor_instance(topic: str, instances: dict[int, dict[str, np.ndarray]],
                    maps: tuple[Channels, ...] = (IDENTITY,)) -> tuple[int, Channels]:
     """Which instance of a MULTI topic, and which of the candidate channel maps, carry the
     motors: the pair whose motor fields move the most over the log (`_spread`); the lowest
     instance, then the first map, on a tie."""
     pairs = [(k, j) for k in sorted(instances) for j in range(len(maps))]
-    k, j = max(pairs, key=lambda kj: (_spread(instances[kj[0]], output_fields(maps[kj[1]])),
+    k, j = max(pairs, key=lambda kj: (_spread(instances[kj[0]], maps[kj[1]].fields),
                                       -kj[0], -kj[1]))
     return k, maps[j]
 
@@ -128,7 +123,7 @@ def _check(topics: dict[str, dict[str, np.ndarray]], where: str, ch: Channels | 
                          f"(replay needs one of them and {', '.join(REQUIRED)})")
     read: dict[str, tuple[str, ...]] = {**COMMANDS}
     if isinstance(ch, Channels):
-        read["actuator_outputs"] = output_fields(ch)
+        read["actuator_outputs"] = ch.fields
     problems = {t: (f"topic {t!r}: {ch}" if t == "actuator_outputs" and isinstance(ch, str)
                     else _problem(t, topics[t], read[t])) for t in present}
     if all(problems.values()):
@@ -182,10 +177,17 @@ def read_ulog(file: Path, channels: Channels | None = None) -> Log:
     why = airframe_problem(params)
     if why:
         raise InputError(f"log {file.name!r}: {why}")
-    instances, ch = _pick_instances(multi, topics,
-                                    [channels] if channels else motor_channels(params))
-    _check(topics, f"log {file.name!r}", ch)
-    return Log(file.name, int(ulog.start_timestamp), topics, params, instances,
+    return _assemble(file.name, int(ulog.start_timestamp), topics, multi, params,
+                     [channels] if channels else motor_channels(params))
+
+
+def _assemble(name: str, start_us: int, topics: dict[str, dict[str, np.ndarray]],
+              multi: dict[str, dict[int, dict[str, np.ndarray]]], params: dict[str, float],
+              maps: list[Channels] | str) -> Log:
+    """A reader's topics as a Log: the motor instance and channel map picked, then checked."""
+    instances, ch = _pick_instances(multi, topics, maps)
+    _check(topics, f"log {name!r}", ch)
+    return Log(name, start_us, topics, params, instances,
                ch if isinstance(ch, Channels) else IDENTITY)
 
 
@@ -237,9 +239,7 @@ def read_csv_folder(folder: Path, log: str | None = None,
             multi[topic] = {k: _read_csv(f, NAN_READ.get(topic)) for k, f in files.items()}
         else:
             topics[topic] = _read_csv(files[0], NAN_READ.get(topic))
-    instances, ch = _pick_instances(multi, topics, [channels or IDENTITY])
-    _check(topics, f"log {log!r}", ch)
-    return Log(log, 0, topics, instances=instances, channels=channels or IDENTITY)
+    return _assemble(log, 0, topics, multi, {}, [channels or IDENTITY])
 
 
 def _read_csv(f: Path, nan_prefix: str | None = None) -> dict[str, np.ndarray]:

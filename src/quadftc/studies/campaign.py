@@ -162,11 +162,11 @@ class FaultsTable:
             if getattr(self, key) is not None:
                 _check_range(f"faults.{key}", getattr(self, key))
         names = self.types if isinstance(self.types, tuple) else tuple(self.types)
-        phase = self.period_s[0] * min(self.duty[0], 1.0 - self.duty[1])
-        if "intermittent" in names and phase < Scenario().dt:  # as Scenario checks each flight
+        phase, dt = self.period_s[0] * min(self.duty[0], 1.0 - self.duty[1]), Scenario().dt
+        if "intermittent" in names and phase < dt:  # as Scenario checks each flight
             raise ValueError(f"faults.period_s {list(self.period_s)} with faults.duty "
                              f"{list(self.duty)} allow a phase of {phase:.3g} s, shorter than "
-                             f"one step (dt = {Scenario().dt} s)")
+                             f"one step (dt = {dt} s)")
 
     @property
     def type_weights(self) -> tuple[tuple[str, ...], np.ndarray]:
