@@ -585,3 +585,28 @@ def test_partial_threshold_decides_re_weighting_or_switching_off(tmp_path):
     assert modes[None].startswith("motor 2 partly lost")
     assert modes["0.6"].startswith("motor 2 partly lost")
     assert modes["0.4"] == "motor 2 lost"
+
+
+def test_a_vehicle_the_spinning_controller_cannot_fly_is_one_line_exit_2(tmp_path, capsys,
+                                                                         monkeypatch):
+    """A design that finds no relaxed hover is bad input (the vehicle), not a traceback; the
+    disk cache is off so that the design runs."""
+    from quadftc.control import spinning
+
+    monkeypatch.setenv("QUADFTC_CACHE_DIR", "")
+    nowhere = spinning.RelaxedHover(1, (3, 4), 0.0, (0.0, 0.0, np.nan), (0.0,) * 4, (0.0,) * 4,
+                                    0.0, 0.0, 1.0, np.inf)
+    monkeypatch.setattr(spinning, "spinning_equilibrium", lambda v, lost: nowhere)
+    monkeypatch.setattr(spinning, "relaxed_hover", lambda *a, **k: nowhere)
+    spinning.recovery_plan.cache_clear()
+    try:
+        code = main(["run", "--vehicle", "x450", "--controller", "spin", "--duration", "1",
+                     "--fault-time", "0.5", "--no-figures", "--out", str(tmp_path / "o")])
+    finally:
+        spinning.recovery_plan.cache_clear()
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.splitlines()[-1] == ("quadftc: error: vehicle 'x450': the spinning controller "
+                                    "finds no relaxed hover after losing rotor 1")
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()

@@ -194,9 +194,10 @@ CSV_BAD = [
     ("", "empty"),
     ("t,x,y\n0,0,0\n", "header"),
     ("t,x,y,z\n0,0,0,1\n1,0,0,1\n", "4 to"),
-    ("t,x,y,z\n0,0,0,1\n1,0,0,1\n1,0,0,1\n2,0,0,1\n", "times must increase"),
+    ("t,x,y,z\n0,0,0,1\n1,0,0,1\n1,0,0,1\n2,0,0,1\n",
+     r"times must increase: row 4 has t = 1\.0 after 1\.0$"),
     ("t,x,y,z\n0,0,0,1\n1,0,0,1\n2,0,0,nan\n3,0,0,1\n", "not finite"),
-    ("t,x,y,z\n0,0,0,1\n1,0,0,1\n2,0,0,-1\n3,0,0,1\n", "below the ground"),
+    ("t,x,y,z\n0,0,0,1\n1,0,0,1\n2,0,0,-1\n3,0,0,1\n", r"row 4 is below the ground \(z = -1\.0\)$"),
     ("t,x,y,z\n0,0,0,1\n1,0,0\n", "3 values"),
     ("t,x,y,z\n0,0,0,1\n1,a,0,1\n", "not a number"),
 ]
@@ -238,6 +239,43 @@ def test_infeasible_paths_are_refused_naming_time_and_demand():
     with pytest.raises(InputError, match=thrust):
         check_feasible(hard, preset("x500").with_(tilt_max_deg=80.0), 50.0)
     check_feasible(PATH_NAMES["circle"], preset("crazyflie"), 50.0)  # the default is flyable
+
+
+def _blip_csv(step_s: float) -> CsvPath:
+    """At rest at 1 m, then x out to 1 m and back in two samples step_s apart, then rest."""
+    rows = [(0.0, 0.0), (step_s, 0.0), (2 * step_s, 1.0), (3 * step_s, 0.0), (4 * step_s, 0.0)]
+    return parse_path_csv("t,x,y,z\n" + "\n".join(f"{t!r},{x},0,1" for t, x in rows))
+
+
+@pytest.mark.parametrize("step_s", [1e-3, 2.5e-3, 4e-3])
+def test_a_csv_blip_between_the_checks_samples_is_refused(step_s):
+    """A file sampled faster than the check's 100 Hz: a 1 m excursion within 4-16 ms asks for
+    thousands of m/s^2; the 100 Hz grid alone lands on none of its pieces (it flew and was
+    lost, 2026-12-25)."""
+    path = _blip_csv(step_s)
+    with pytest.raises(InputError, match=r"asks for (8\d|90)\.\d deg of tilt at t = 10\.0"):
+        check_feasible(path, preset("x450"), 20.0)
+
+
+def test_check_times_add_samples_on_short_pieces_only():
+    from quadftc.paths import CHECK_HZ, PIECE_SAMPLES, check_times, path_table
+    from quadftc.paths.evaluate import P_HEAD, P_NSEG
+
+    grid = np.linspace(0.0, 20.0, int(20.0 * CHECK_HZ) + 1)
+    for path in (PATH_NAMES["figure8"], _moving_csv(0.0, 0.0)):  # 0.1 s pieces: the grid
+        np.testing.assert_array_equal(check_times(path, 20.0), grid)
+    for step_s in (1e-3, 0.02):  # four intervals shorter than the grid's, and 2 grid steps
+        path = _blip_csv(step_s)
+        ts = check_times(path, 20.0)
+        table = path_table(path, 20.0)
+        breaks = table[P_HEAD:P_HEAD + int(table[P_NSEG]) + 1]
+        short = np.flatnonzero(np.diff(breaks) < PIECE_SAMPLES / CHECK_HZ)
+        assert short.size >= 4
+        for i in short:
+            inside = ts[(ts >= breaks[i]) & (ts < breaks[i + 1] - 1e-12)]
+            assert inside.size >= PIECE_SAMPLES
+        assert np.all(np.diff(ts) > 0) and ts[0] == 0.0 and ts[-1] == 20.0
+        assert set(grid) <= set(ts)
 
 
 def _moving_csv(v_start: float, v_end: float) -> CsvPath:

@@ -141,10 +141,10 @@ def test_bad_values_are_refused_naming_the_key(changes, needle):
 
 def test_rotor_geometry_is_checked():
     a = 0.15
-    with pytest.raises(ValueError, match="share position"):
+    with pytest.raises(ValueError, match=r"share position_m \[0\.15, -0\.15\]"):
         x_quad(rotors=(Rotor((a, -a), "ccw"), Rotor((a, -a), "ccw"), Rotor((a, a), "cw"),
                        Rotor((-a, -a), "cw")))
-    with pytest.raises(ValueError, match="centre of mass"):
+    with pytest.raises(ValueError, match=r"position_m = \[0\.0, 0\.0\] is at the centre of mass"):
         x_quad(rotors=(Rotor((0.0, 0.0), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "cw"),
                        Rotor((-a, -a), "cw")))
     with pytest.raises(ValueError, match="one line"):
@@ -154,11 +154,20 @@ def test_rotor_geometry_is_checked():
         Rotor(position_m=(a, a), direction="up")
 
 
-def test_all_rotors_one_sense_cannot_hover():
+def test_all_rotors_one_sense_make_no_yaw_torque():
     a = 0.15
-    with pytest.raises(ValueError, match="cannot hover"):
+    with pytest.raises(ValueError, match="turning ccw, ccw, ccw, ccw, .* no yaw torque"):
         x_quad(rotors=(Rotor((a, -a), "ccw"), Rotor((-a, a), "ccw"), Rotor((a, a), "ccw"),
                        Rotor((-a, -a), "ccw")))
+
+
+def test_neighbours_turning_alike_make_no_yaw_torque():
+    """Front rotors ccw, rear ones cw: the yaw row is the pitch row's multiple (it hovered
+    with yaw uncontrolled, and the spinning controller's design raised a traceback)."""
+    a = 0.15
+    with pytest.raises(ValueError, match="turning ccw, cw, ccw, cw, .* no yaw torque"):
+        x_quad(rotors=(Rotor((a, -a), "ccw"), Rotor((-a, a), "cw"), Rotor((a, a), "ccw"),
+                       Rotor((-a, -a), "cw")))
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)

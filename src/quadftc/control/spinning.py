@@ -709,7 +709,8 @@ def recovery_plan(v: Vehicle, lost: int, cfg: SpinConfig) -> RecoveryPlan:
                 best = (miss, eq)
     miss, eq = best
     if not np.isfinite(miss):
-        raise ValueError(f"vehicle {v.name!r}: no relaxed hover after losing rotor {lost}")
+        raise InputError(f"vehicle {v.name!r}: the spinning controller finds no relaxed hover "
+                         f"after losing rotor {lost}")
     r_on = min(r_on, 0.8 * abs(eq.spin))
     return RecoveryPlan(lost, eq, float(r_on), bool(miss <= 1.0))
 
@@ -892,7 +893,7 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: Raise | None = None)
     norms = np.linalg.norm(K.reshape(N_GRID, -1), axis=1)
     ok = np.isfinite(norms)
     if not ok.any():
-        raise ValueError(f"vehicle {v.name!r}: no spin rate admits an LQR gain after losing "
+        raise InputError(f"vehicle {v.name!r}: no spin rate admits an LQR gain after losing "
                          f"rotor {lost}")
     ok &= norms <= GAIN_CAP * np.median(norms[ok])
     # Near r* the frozen LQR answers the vanishing coupling with a gain on the unactuated rate

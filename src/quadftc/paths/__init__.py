@@ -21,7 +21,19 @@ from pydantic import ValidationError
 
 from .._schema import InputError, explain, validate
 from ..plant.vehicle import Vehicle
-from .evaluate import N_REF, REF_ACC, REF_POS, REF_VEL, REF_YAW, reference, sample
+from .evaluate import (
+    KIND_PIECES,
+    N_REF,
+    P_HEAD,
+    P_KIND,
+    P_NSEG,
+    REF_ACC,
+    REF_POS,
+    REF_VEL,
+    REF_YAW,
+    reference,
+    sample,
+)
 from .specs import (
     CirclePath,
     CsvPath,
@@ -46,6 +58,7 @@ FAMILIES = {cls.type: cls for cls in (PaperPath, HoverPath, CirclePath, Figure8P
                                       WaypointsPath)}
 THRUST_USE = 0.9  # a path may ask for at most this fraction of the rotors' thrust
 CHECK_HZ = 100.0  # feasibility is checked on samples at this rate
+PIECE_SAMPLES = 4  # and at least this many times on every piece of a path's table
 
 
 def parse_path_toml(text: str, where: str = "path: ", base: Path | None = None) -> PathSpec:
@@ -149,13 +162,31 @@ def takeoff_point(path: PathSpec, duration: float) -> tuple[float, float]:
     return float(ref[REF_POS]), float(ref[REF_POS + 1])
 
 
-def path_demands(path: PathSpec, vehicle: Vehicle, duration: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(ts [s], ref (len(ts), N_REF), thrust [N], tilt [deg]): the path sampled at CHECK_HZ
-    and the thrust vector it needs, m (a + g e_z) plus the drag of the vehicle's fastest axis
-    on the path's speed, its magnitude and its angle from the vertical."""
+def check_times(path: PathSpec, duration: float) -> np.ndarray:
+    """The times [s] a path is checked at: every 1 / CHECK_HZ from 0 to duration, and on each
+    piece of its table shorter than PIECE_SAMPLES / CHECK_HZ (a CSV file sampled faster than
+    CHECK_HZ) its start and PIECE_SAMPLES - 1 evenly spaced times inside, so that no piece
+    goes unseen."""
     n = max(2, int(duration * CHECK_HZ) + 1)
     ts = np.linspace(0.0, duration, n)
+    table = path_table(path, duration)
+    if int(table[P_KIND]) != KIND_PIECES:
+        return ts
+    breaks = table[P_HEAD:P_HEAD + int(table[P_NSEG]) + 1]
+    start, length = breaks[:-1], np.diff(breaks)
+    short = (length < PIECE_SAMPLES / CHECK_HZ) & (start < duration)
+    inside = start[short, None] + length[short, None] * np.arange(PIECE_SAMPLES) / PIECE_SAMPLES
+    extra = inside[(inside >= 0.0) & (inside <= duration)]
+    return np.unique(np.concatenate([ts, extra])) if extra.size else ts
+
+
+def path_demands(path: PathSpec, vehicle: Vehicle, duration: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(ts [s], ref (len(ts), N_REF), thrust [N], tilt [deg]): the path sampled at
+    `check_times` (CHECK_HZ, and every piece of its table) and the thrust vector it needs,
+    m (a + g e_z) plus the drag of the vehicle's fastest axis on the path's speed, its
+    magnitude and its angle from the vertical."""
+    ts = check_times(path, duration)
     ref = sample_path(path, duration, ts)
     acc = ref[:, REF_ACC:REF_ACC + 3]
     vel = ref[:, REF_VEL:REF_VEL + 3]
@@ -214,6 +245,6 @@ def noise_hint(path: CsvPath) -> str:
 
 
 __all__ = ["PATH_NAMES", "REF_YAW", "CirclePath", "CsvPath", "Figure8Path", "HoverPath",
-           "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "load_path",
-           "noise_hint", "parse_path_csv", "parse_path_toml", "path_demands", "path_table",
-           "reference", "sample_path", "takeoff_point"]
+           "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "check_times",
+           "load_path", "noise_hint", "parse_path_csv", "parse_path_toml", "path_demands",
+           "path_table", "reference", "sample_path", "takeoff_point"]

@@ -275,10 +275,11 @@ class CsvPath:
         if np.any(dt <= 0):
             bad = int(np.argmax(dt <= 0))
             raise ValueError(f"CSV path times must increase: row {bad + 3} has t = "
-                             f"{arr[bad + 1, 0]!r} after {arr[bad, 0]!r}")
+                             f"{float(arr[bad + 1, 0])!r} after {float(arr[bad, 0])!r}")
         if np.any(arr[:, 3] < 0):
             bad = int(np.argmax(arr[:, 3] < 0))
-            raise ValueError(f"CSV path row {bad + 2} is below the ground (z = {arr[bad, 3]!r})")
+            raise ValueError(f"CSV path row {bad + 2} is below the ground "
+                             f"(z = {float(arr[bad, 3])!r})")
         if arr[-1, 0] - arr[0, 0] > MAX_DURATION_S:
             raise ValueError(f"CSV path spans {arr[-1, 0] - arr[0, 0]:g} s, more than "
                              f"{MAX_DURATION_S:g} s")

@@ -148,20 +148,25 @@ class Vehicle:
         pos = np.array([r.position_m for r in self.rotors])
         for i in range(N_ROTORS):
             if np.hypot(*pos[i]) < 1e-3:
-                raise ValueError(f"rotors[{i}].position_m = {list(pos[i])} is at the centre "
+                raise ValueError(f"rotors[{i}].position_m = {pos[i].tolist()} is at the centre "
                                  "of mass: a rotor there makes no torque")
             for j in range(i):
                 if np.hypot(*(pos[i] - pos[j])) < 1e-3:
                     raise ValueError(f"rotors[{i}] and rotors[{j}] share position_m "
-                                     f"{list(pos[i])}")
+                                     f"{pos[i].tolist()}")
         if np.linalg.matrix_rank(self.mixer[:3]) < 3:
             raise ValueError("rotors: the positions make no torque about some axis "
                              "(all rotors on one line)")
+        if np.linalg.matrix_rank(self.mixer) < 4:
+            senses = ", ".join(r.direction for r in self.rotors)
+            raise ValueError(f"rotors: turning {senses}, their drag torques make no yaw "
+                             "torque of their own (a quadrotor's opposite rotors turn the same "
+                             "way, its neighbours the other)")
         if _opposites(pos) is None:
             raise ValueError("rotors: each rotor needs one opposite rotor (across the centre "
                              "of mass); these positions do not pair up")
         s = self.hover_squared_speeds
-        if s is None or np.any(s <= 0):
+        if s is None or np.any(s <= 0):  # (None cannot happen with a full-rank mixer)
             shown = None if s is None else np.round(s, 1).tolist()
             raise ValueError("the vehicle cannot hover: some rotor would need negative thrust "
                              f"(hover solution O^2 = {shown})")
