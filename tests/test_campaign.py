@@ -92,8 +92,15 @@ def test_valid_spec_groups_and_chunks():
     (("[wind]", "[winds]"), "'[winds]' (did you mean '[wind]'?)"),
     (("[uncertainty]", "[vehicle]"), "campaign.vehicles"),
     (("seed = 11", 'seed = "eleven"'), "seed"),
-    (("types = { off = 3, loss = 1 }", 'types = ["off", "explode"]'), "explode"),
-    (("types = { off = 3, loss = 1 }", "types = { off = -1 }"), "types"),
+    (("types = { off = 3, loss = 1 }", 'types = ["off", "explode"]'),
+     "key 'faults.types.1': input should be 'loss', 'off', 'stuck', 'intermittent' or "
+     "'degrading', got 'explode'"),  # the list's error, not the table's (a union's first)
+    (("types = { off = 3, loss = 1 }", "types = { explode = 1 }"),
+     "key 'faults.types.explode': input should be 'loss'"),
+    (("types = { off = 3, loss = 1 }", 'types = "off"'),
+     "key 'faults.types': input should be a table or a list, got 'off'"),
+    (("types = { off = 3, loss = 1 }", "types = { off = -1 }"),
+     "key 'faults.types.off': input should be greater than 0, got -1"),
     (("types = { off = 3, loss = 1 }",
       "types = { off = 3, intermittent = 1 }\nperiod_s = [0.001, 0.2]\nduty = [0.3, 0.6]"),
      "faults.period_s [0.001, 0.2] with faults.duty [0.3, 0.6] allow a phase of 0.0003 s"),

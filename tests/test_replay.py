@@ -152,6 +152,54 @@ def test_a_truncated_shared_log_is_refused(tmp_path, capsys):
     assert len(err) == 1 and "cut.ulg" in err[0] and not out.exists()
 
 
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared RflyMAD logs not found at {SHARED}")
+def test_a_damaged_ulog_is_replayed_with_a_warning_and_marked(tmp_path, capsys):
+    """Every 50th sample of a topic replay does not read given a message id no subscription
+    has: pyulog skips those records and flags the file as corrupt. The replay says so once
+    (pyulog's own lines do not reach the terminal), marks the log in metrics.json, REPLAY.md
+    and its summary line, and its figures are the original's (nothing it reads was hit)."""
+    pytest.importorskip("pyulog", reason="the 'logs' extra (pyulog) is not installed")
+    import json
+    import struct
+    from collections import Counter
+
+    import ulog_edit
+
+    from quadftc.replay.logs import WANTED
+
+    name = "TestCase_1_2000000000"
+    data = (SHARED / name / f"{name}.ulg").read_bytes()
+    recs = ulog_edit.records(data)
+    subs = {struct.unpack_from("<H", b, 1)[0]: b[3:].decode() for k, b in recs if k == "A"}
+    count = Counter(struct.unpack_from("<H", b)[0] for k, b in recs if k == "D")
+    other = max((i for i, topic in subs.items() if topic not in WANTED), key=count.__getitem__)
+    out, n = [data[:16]], 0
+    for kind, body in recs:
+        hit = kind == "D" and struct.unpack_from("<H", body)[0] == other
+        n += hit
+        out.append(ulog_edit.record(kind, struct.pack("<H", max(subs) + 7) + body[2:]
+                                    if hit and n % 50 == 0 else body))
+    assert n >= 100
+    (tmp_path / "damaged.ulg").write_bytes(b"".join(out))
+    runs = {}
+    for log in (SHARED / name / f"{name}.ulg", tmp_path / "damaged.ulg"):
+        dest = tmp_path / log.stem
+        assert main(["replay", str(log), "--out", str(dest), "--no-figures"]) == 0
+        runs[log.stem] = (json.loads((dest / "metrics.json").read_text()),
+                          (dest / "REPLAY.md").read_text(), capsys.readouterr())
+    (good, good_md, good_io), (bad, bad_md, bad_io) = runs[name], runs["damaged"]
+    assert good["log_damaged"] is False and bad["log_damaged"] is True
+    assert bad["detection_time_s"] == good["detection_time_s"]
+    assert bad["isolated_motor"] == good["isolated_motor"] == 1
+    warned = [ln for ln in bad_io.err.splitlines() if "warning" in ln]
+    assert warned == ["quadftc: warning: log 'damaged.ulg' is damaged: pyulog skipped what it "
+                      "could not read, so its replay may be wrong (metrics.json log_damaged)"]
+    assert "warning" not in good_io.err and "subscription" not in bad_io.out + bad_io.err
+    assert bad_io.out.splitlines()[0].endswith("; damaged log")
+    assert "damaged log" not in good_io.out
+    assert "| `damaged.ulg` (damaged) |" in bad_md and "(damaged) |" not in good_md
+
+
 def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
     import csv as _csv
     import json
@@ -166,12 +214,13 @@ def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
     m = json.loads((out / "f" / "metrics.json").read_text())
     assert set(m) == {"log", "detector", "loss_threshold", "grid_dt_s", "gyro_noise_rad_s",
                       "command_topic", "command_instance", "motor_channels",
-                      "motor_channels_from", "detected", "detection_time_s",
+                      "motor_channels_from", "log_damaged", "detected", "detection_time_s",
                       "isolated_motor", "estimated_effectiveness", "airborne_s",
                       "fault_time_s", "fault_motor",
                       "false_alarm", "detection_delay_s", "isolation_correct"}
     assert m["motor_channels"] == [1, 2, 3, 4] and "no output functions" in \
         m["motor_channels_from"]
+    assert m["log_damaged"] is False
     assert m["detector"] == "rate" and m["loss_threshold"] == pytest.approx(0.1)
     assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4
     assert m["isolation_correct"] is True and len(m["estimated_effectiveness"]) == 4

@@ -50,7 +50,7 @@ def test_metrics_of_an_alarm_after_the_labelled_fault():
     assert m == {"detector": "rate", "loss_threshold": 0.3, "grid_dt_s": 0.1,
                  "gyro_noise_rad_s": 0.004, "command_topic": "actuator_motors",
                  "command_instance": 2, "motor_channels": None, "motor_channels_from": None,
-                 "detected": True, "detection_time_s": 0.55,
+                 "log_damaged": False, "detected": True, "detection_time_s": 0.55,
                  "isolated_motor": 3, "estimated_effectiveness": [1.0, 0.99, 0.1, 0.97],
                  "airborne_s": pytest.approx(0.7), "fault_time_s": 0.5, "fault_motor": 3,
                  "false_alarm": False, "detection_delay_s": pytest.approx(0.05),
@@ -116,15 +116,15 @@ def test_replay_md_names_each_logs_command_topic_instance_and_channels():
 
 def test_table_csv_is_exactly_one_row_per_log_with_blank_unknowns(tmp_path):
     a = dict(metrics(fake(), Label("a", 0.5, 3)), log="a")
-    b = dict(metrics(fake(detected_at=None, motor=None), None), log="b")
+    b = dict(metrics(fake(detected_at=None, motor=None), None), log="b", log_damaged=True)
     write_table([a, b], tmp_path / "table.csv")
     air, delay = repr(a["airborne_s"]), repr(a["detection_delay_s"])
     assert (tmp_path / "table.csv").read_text().splitlines() == [
         "log,detected,detection_time_s,isolated_motor,false_alarm,fault_time_s,fault_motor,"
         "detection_delay_s,isolation_correct,airborne_s,effectiveness1,effectiveness2,"
-        "effectiveness3,effectiveness4",
-        f"a,True,0.55,3,False,0.5,3,{delay},True,{air},1.0,0.99,0.1,0.97",
-        f"b,False,,,,,,,,{air},1.0,0.99,0.1,0.97"]
+        "effectiveness3,effectiveness4,log_damaged",
+        f"a,True,0.55,3,False,0.5,3,{delay},True,{air},1.0,0.99,0.1,0.97,False",
+        f"b,False,,,,,,,,{air},1.0,0.99,0.1,0.97,True"]
 
 
 def test_series_csv_has_the_documented_columns_and_values(tmp_path):

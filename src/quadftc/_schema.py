@@ -61,18 +61,47 @@ def _short(v: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+def _tag(part: object) -> bool:
+    """A location part that is pydantic's name for a validator or a union's member
+    ("function-after[...]", "tuple[literal[...], ...]", "[key]"), not a key."""
+    return isinstance(part, str) and (part.startswith("function-") or "[" in part)
+
+
+def _union_error(errors: list[Any]) -> tuple[Any, str]:
+    """The first error, or where it lies in a union (a key that takes a list or a table,
+    say) the member's error that got furthest into the value; members that all failed on
+    the value's type at once give their messages joined ("a valid dictionary or ...")."""
+    first = errors[0]
+    cut = next((i for i, p in enumerate(first["loc"]) if _tag(p)
+                and not str(p).startswith("function-")), None)
+    if cut is None:
+        return first, str(first["msg"])
+    same = [e for e in errors if tuple(e["loc"][:cut]) == tuple(first["loc"][:cut])
+            and len(e["loc"]) > cut and _tag(e["loc"][cut])]
+    depth = max(len(e["loc"]) for e in same)
+    deepest = [e for e in same if len(e["loc"]) == depth]
+    msgs = list(dict.fromkeys(str(e["msg"]) for e in deepest))
+    return deepest[0], msgs[0] + "".join(" or " + m.removeprefix("Input should be ")
+                                         for m in msgs[1:])
+
+
+# pydantic's names for the shapes a TOML file writes as an array and a table
+TOML_SHAPES = {"a valid tuple": "a list", "a valid list": "a list",
+               "a valid dictionary": "a table"}
+
+
 def explain(err: ValidationError, where: str = "", key_prefix: str = "") -> str:
     """One line naming the first bad key and value of a pydantic ValidationError; key_prefix
     (e.g. 'faults.') goes before the key's name."""
-    e = err.errors(include_url=False)[0]
-    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p.startswith(
-        "function-")))
+    e, msg = _union_error(err.errors(include_url=False))
+    loc = ".".join(str(p) for p in e["loc"] if not _tag(p))
     loc = key_prefix + loc if loc else key_prefix.rstrip(".")
-    msg = str(e["msg"])
     if msg.startswith("Value error, "):  # our own checks already name key and value
         text = msg[len("Value error, "):]
         return f"{where}{text}" if not loc else f"{where}{loc}: {text}"
     msg = msg[0].lower() + msg[1:]
+    for name, shape in TOML_SHAPES.items():
+        msg = msg.replace(name, shape)
     got = e.get("input")
     key = f"key '{loc}'" if loc else "value"
     if e["type"] == "missing":

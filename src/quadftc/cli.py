@@ -648,7 +648,9 @@ def _cmd_replay(a: argparse.Namespace) -> int:
             score = (" (false alarm)" if m["false_alarm"] else
                      f" ({1e3 * m['detection_delay_s']:.1f} ms after the fault)"
                      if m["detection_delay_s"] is not None else " (fault missed)")
-        _say(f"quadftc replay: {m['log']}: {det}{score}; airborne {m['airborne_s']:.1f} s")
+        damaged = "; damaged log" if m["log_damaged"] else ""
+        _say(f"quadftc replay: {m['log']}: {det}{score}; airborne {m['airborne_s']:.1f} s"
+             f"{damaged}")
     _say(f"quadftc replay: {len(rows)} log(s) -> {out}")
     return 0
 

@@ -89,6 +89,7 @@ class Prepared:
     command_topic: str  # where cmd came from: actuator_outputs or actuator_motors
     command_instance: int = 0  # the topic's instance (logs.MULTI: the one that moves)
     channels: Channels | None = None  # actuator_outputs' map of motors 1-4 (None: motors)
+    log_damaged: bool = False  # the log reader skipped data it could not read
 
     @property
     def motor_channels(self) -> tuple[int, ...] | None:
@@ -164,7 +165,7 @@ def prepare(log: Log, v: Vehicle) -> Prepared:
         active[k:k + int(SETTLE_S / dt)] = False
     return Prepared(t, y, cmd, air, active, dt, _gyro_noise(y, air, dt), topic,
                     log.instances.get(topic, 0),
-                    log.channels if topic == "actuator_outputs" else None)
+                    log.channels if topic == "actuator_outputs" else None, log.damaged)
 
 
 def command_topic(log: Log) -> str:

@@ -9,14 +9,17 @@ timestamps themselves (seconds since boot), which is what ulog2csv writes.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import dataclasses
+import io
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._schema import InputError
+from .._schema import InputError, warn
 from .channels import IDENTITY, Channels, airframe_problem, motor_channels
 
 REQUIRED = {
@@ -54,6 +57,7 @@ class Log:
     params: dict[str, float] = field(default_factory=dict)
     instances: dict[str, int] = field(default_factory=dict)  # MULTI topic -> instance read
     channels: Channels = IDENTITY  # actuator_outputs' channels of motors 1-4
+    damaged: bool = False  # pyulog found corruption and skipped what it could not read
 
     def times(self, topic: str, field: str = "timestamp") -> np.ndarray:
         """Seconds since start_us of a topic's timestamps (timestamp_sample where asked)."""
@@ -157,7 +161,8 @@ def read_ulog(file: Path, channels: Channels | None = None) -> Log:
             raise InputError(f"log {str(file)!r} is not a ULog file (no ULog header)")
     wanted = list(WANTED)
     try:
-        ulog = ULog(str(file), wanted, parse_header_only=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints what it skips
+            ulog = ULog(str(file), wanted, parse_header_only=False)
     except Exception as e:  # pyulog raises many kinds on a damaged file
         raise InputError(f"log {str(file)!r} could not be read: "
                          f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
@@ -177,8 +182,13 @@ def read_ulog(file: Path, channels: Channels | None = None) -> Log:
     why = airframe_problem(params)
     if why:
         raise InputError(f"log {file.name!r}: {why}")
-    return _assemble(file.name, int(ulog.start_timestamp), topics, multi, params,
-                     [channels] if channels else motor_channels(params))
+    log = _assemble(file.name, int(ulog.start_timestamp), topics, multi, params,
+                    [channels] if channels else motor_channels(params))
+    if ulog.file_corruption:
+        warn(f"log {file.name!r} is damaged: pyulog skipped what it could not read, so its "
+             "replay may be wrong (metrics.json log_damaged)")
+        log = dataclasses.replace(log, damaged=True)
+    return log
 
 
 def _assemble(name: str, start_us: int, topics: dict[str, dict[str, np.ndarray]],

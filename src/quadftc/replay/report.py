@@ -73,6 +73,7 @@ def metrics(rp: Replay, label: Label | None) -> dict:
         "command_topic": p.command_topic, "command_instance": p.command_instance,
         "motor_channels": list(p.motor_channels) if p.motor_channels else None,
         "motor_channels_from": p.motor_channels_from,
+        "log_damaged": p.log_damaged,
         "detected": rp.detected, "detection_time_s": finite_or_none(rp.detection_time_s),
         "isolated_motor": rp.isolated_motor,
         "estimated_effectiveness": [finite_or_none(e) for e in rp.estimated_effectiveness],
@@ -193,7 +194,9 @@ def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -
            "start_timestamp. The effectiveness is 1 minus the estimated lost fraction, "
            "averaged 50-150 ms after the alarm (without an alarm: at the end of the airborne "
            "part). Commands: the topic and instance the motor commands were read from, and "
-           "for actuator_outputs the channels (1-based) of motors 1-4.", ""]
+           "for actuator_outputs the channels (1-based) of motors 1-4. A log marked "
+           "(damaged) was corrupt: pyulog skipped what it could not read, and its figures "
+           "may be wrong.", ""]
     head = "| Log | Airborne [s] | Alarm [s] | Motor |"
     rule = "|---|---|---|---|"
     if labelled:
@@ -201,7 +204,8 @@ def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -
         rule += "---|---|---|"
     out += [head + " Effectiveness 1-4 | Commands |", rule + "---|---|"]
     for r in rows:
-        cells = [f"`{r['log']}`", num(r["airborne_s"], ".1f"),
+        damaged = " (damaged)" if r.get("log_damaged") else ""
+        cells = [f"`{r['log']}`{damaged}", num(r["airborne_s"], ".1f"),
                  num(r["detection_time_s"], ".3f") if r["detected"] else "no alarm",
                  num(r["isolated_motor"], "d")]
         if labelled:
@@ -238,7 +242,8 @@ def markdown(rows: list[dict], summ: dict | None, vehicle: str, detector: str) -
 def write_table(rows: list[dict], file: Path) -> None:
     keys = ["log", "detected", "detection_time_s", "isolated_motor", "false_alarm",
             "fault_time_s", "fault_motor", "detection_delay_s", "isolation_correct",
-            "airborne_s", *(f"effectiveness{k}" for k in range(1, N_ROTORS + 1))]
+            "airborne_s", *(f"effectiveness{k}" for k in range(1, N_ROTORS + 1)),
+            "log_damaged"]
     with open(file, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
