@@ -313,7 +313,9 @@ BAD = [
     (["run", "--duration", "abc"], "'abc'"),
     (["run", "--duration", "1e9"], "'1e9'"),
     (["run", "--duration", "0.0001", "--fault-motor", "none"], "shorter than one step"),
-    (["run", "--fault-time", "60"], "60"),
+    (["run", "--fault-time", "60"], "fault time 60 s is outside the run (0 to 50 s)"),
+    (["run", "--duration", "5"], "fault time 22 s (the default: --fault-time sets it, "
+     "--fault-motor none flies without a fault) is outside the run (0 to 5 s)"),
     (["run", "--fault-time", "-1"], "'-1'"),
     (["run", "--fault-severity", "1.5"], "'1.5'"),
     (["run", "--fault-severity", "-0.1"], "'-0.1'"),
@@ -598,15 +600,17 @@ def test_a_vehicle_the_spinning_controller_cannot_fly_is_one_line_exit_2(tmp_pat
                                     0.0, 0.0, 1.0, np.inf)
     monkeypatch.setattr(spinning, "spinning_equilibrium", lambda v, lost: nowhere)
     monkeypatch.setattr(spinning, "relaxed_hover", lambda *a, **k: nowhere)
-    spinning.recovery_plan.cache_clear()
+    # a vehicle of its own, so that no design cached in this process answers for it
+    file = tmp_path / "own.toml"
+    file.write_text(preset("x450").with_(name="own x450").to_toml())
     try:
-        code = main(["run", "--vehicle", "x450", "--controller", "spin", "--duration", "1",
+        code = main(["run", "--vehicle", str(file), "--controller", "spin", "--duration", "1",
                      "--fault-time", "0.5", "--no-figures", "--out", str(tmp_path / "o")])
     finally:
         spinning.recovery_plan.cache_clear()
     err = capsys.readouterr().err
     assert code == 2
-    assert err.splitlines()[-1] == ("quadftc: error: vehicle 'x450': the spinning controller "
-                                    "finds no relaxed hover after losing rotor 1")
+    assert err.splitlines()[-1] == ("quadftc: error: vehicle 'own x450': the spinning "
+                                    "controller finds no relaxed hover after losing rotor 1")
     assert "Traceback" not in err
     assert not (tmp_path / "o").exists()

@@ -197,3 +197,43 @@ def test_a_recorded_path_file_is_flown_smoothed_by_the_env():
                 break
         ends[name] = (term, info["metrics"]["crash_reason"])
     assert ends == {"recorded_loop.toml": (False, None), "recorded_loop.csv": (True, "ground")}
+
+
+@pytest.mark.parametrize("mode", ["single", "vector"])
+def test_a_path_the_vehicle_cannot_fly_is_refused_at_make(tmp_path, mode):
+    """As `quadftc run` refuses it, naming the demand, before any episode (it was a pydantic
+    ValidationError of Scenario at the first reset)."""
+    from quadftc import InputError
+
+    rows = [(0.0, 0.0), (0.001, 0.0), (0.002, 1.0), (0.003, 0.0), (0.004, 0.0)]
+    (tmp_path / "blip.csv").write_text("t,x,y,z\n" + "".join(f"{t},{x},0,1\n" for t, x in rows))
+    with pytest.raises(InputError, match=r"path 'csv blip\.csv' asks for .* deg of tilt"):
+        if mode == "single":
+            gym.make("quadftc/HoverFault-v0", path=str(tmp_path / "blip.csv"))
+        else:
+            gym.make_vec("quadftc/HoverFault-v0", num_envs=2, path=str(tmp_path / "blip.csv"),
+                         vectorization_mode="vector_entry_point")
+
+
+@pytest.mark.parametrize("duration,onset,late", [(0.05, (5.0, 15.0), 100), (10.0, (5.0, 15.0), 50),
+                                                 (20.0, (5.0, 15.0), None),
+                                                 (15.0, (15.0, 5.0), None)])
+def test_fault_onsets_past_the_episode_are_warned_of_with_their_share(duration, onset, late):
+    """A fault drawn after the end is no fault: say how many episodes that makes healthy."""
+    import warnings
+
+    from quadftc._schema import PhysicsWarning
+    from quadftc.envs.env import make_config
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        make_config(duration_s=duration, faults={"onset_s": onset})
+    said = [str(w.message) for w in seen if issubclass(w.category, PhysicsWarning)]
+    expected = [] if late is None else [
+        f"faults.onset_s {onset} s reaches past duration_s = {duration:g} s: {late} % of the "
+        "drawn onsets fall after the episode, which then flies without a fault"]
+    assert said == expected
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        make_config(duration_s=duration, faults={"onset_s": onset, "none_probability": 1.0})
+    assert not [w for w in seen if issubclass(w.category, PhysicsWarning)]

@@ -321,7 +321,10 @@ def _faults_from_args(a: argparse.Namespace):
         return ()
     at = FAULT_TIME if a.fault_time is None else a.fault_time
     if not at < a.duration:
-        raise InputError(f"fault time {at:g} s is outside the run (0 to {a.duration:g} s)")
+        default = (" (the default: --fault-time sets it, --fault-motor none flies without a "
+                   "fault)" if a.fault_time is None else "")
+        raise InputError(f"fault time {at:g} s{default} is outside the run (0 to "
+                         f"{a.duration:g} s)")
     sev = 1.0 if a.fault_severity is None else a.fault_severity
     return (Fault(int(motor), at, sev),)
 

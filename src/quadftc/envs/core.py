@@ -23,18 +23,18 @@ from numba import prange
 from pydantic import field_validator
 
 from .._jit import jit, jit_parallel
-from .._schema import bounds, frozen
+from .._schema import bounds, frozen, warn
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..fdi.detection import DS_DETECTED, DS_EST, DS_MOTOR, DS_TIME, N_DET_STATE, DetectorConfig
 from ..fdi.observer import OS_INNOV, OS_ROTOR, ObserverConfig
 from ..metrics import M_CRASH, N_METRICS
-from ..paths import load_path, reference
+from ..paths import check_feasible, load_path, reference
 from ..paths.evaluate import N_REF, REF_POS
 from ..plant.disturbances import Turbulence, WindConfig
 from ..plant.faults import Fault, FaultType
 from ..plant.model import E_P, E_PHI, E_PSI, E_Q, E_R, E_THETA, E_U, E_V, E_W, E_X, E_Y, E_Z, NE
 from ..plant.sensors import SensorConfig
-from ..plant.vehicle import N_ROTORS, Vehicle
+from ..plant.vehicle import N_ROTORS, Vehicle, load_vehicle
 from ..simulation import (
     C_DS,
     C_OST,
@@ -126,9 +126,27 @@ class EnvConfig:
             raise ValueError(f"control_hz = {v!r} must divide the {PHYSICS_HZ:g} Hz physics")
         return v
 
+    def __post_init__(self) -> None:
+        lo, hi = sorted(self.faults.onset_s)
+        if self.faults.none_probability == 1.0:
+            return
+        if lo >= self.duration_s or hi > self.duration_s:  # a short episode is not refused
+            late = 1.0 if lo >= self.duration_s else (hi - self.duration_s) / (hi - lo)
+            warn(f"faults.onset_s {self.faults.onset_s} s reaches past duration_s = "
+                 f"{self.duration_s:g} s: {100 * late:.0f} % of the drawn onsets fall after "
+                 "the episode, which then flies without a fault")
+
     @property
     def ticks_per_step(self) -> int:
         return int(round(PHYSICS_HZ / self.control_hz))
+
+
+def vehicle_of(cfg: EnvConfig) -> Vehicle:
+    """The configuration's vehicle, with its path checked against it over an episode (an
+    InputError naming the demand, as `quadftc run` gives, before any episode is drawn)."""
+    v = load_vehicle(cfg.vehicle)
+    check_feasible(load_path(cfg.path), v, cfg.duration_s)
+    return v
 
 
 def draw_scenario(cfg: EnvConfig, v: Vehicle, rng: np.random.Generator) -> Scenario:

@@ -10,7 +10,6 @@ import numpy as np
 from gymnasium import spaces
 
 from .._schema import replace, validate
-from ..plant.vehicle import load_vehicle
 from ..simulation import Scenario
 from .core import (
     OBS_BASE,
@@ -22,6 +21,7 @@ from .core import (
     info,
     observation,
     to_command,
+    vehicle_of,
 )
 
 
@@ -47,7 +47,7 @@ class FaultEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.cfg = make_config(**kwargs)
-        self.vehicle = load_vehicle(self.cfg.vehicle)
+        self.vehicle = vehicle_of(self.cfg)
         self.observation_space, self.action_space = spaces_of(self.cfg)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")

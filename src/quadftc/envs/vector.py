@@ -12,9 +12,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numba.typed import List
 
-from ..plant.vehicle import load_vehicle
 from ..simulation import _stack
-from .core import N_LOG, Flight, draw_scenario, info, observation, to_command
+from .core import N_LOG, Flight, draw_scenario, info, observation, to_command, vehicle_of
 from .env import make_config, spaces_of
 
 
@@ -26,7 +25,7 @@ class FaultVectorEnv(VectorEnv):
             raise ValueError(f"num_envs must be 1-100000, got {num_envs!r}")
         kwargs.pop("render_mode", None)
         self.cfg = make_config(**kwargs)
-        self.vehicle = load_vehicle(self.cfg.vehicle)
+        self.vehicle = vehicle_of(self.cfg)
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = spaces_of(self.cfg)
         self.observation_space = spaces.Box(
