@@ -499,3 +499,11 @@ def test_spin_up_tilt_is_what_the_plant_tilts_in_open_loop_by_the_first_radian()
             rk4_step(x, speeds.copy(), eff, np.zeros(3), vp, 1e-3)
         tilt = math.degrees(math.acos(body_z(*x[X_QUAT:X_QUAT + 4])[2]))
         assert 0.85 * v.spin_up_tilt(k) < tilt < v.spin_up_tilt(k)
+
+
+def test_no_drag_torque_at_all_is_a_vehicle_with_yaw_unactuated():
+    """d = 0 on every rotor (the paper study's assumption) makes the mixer's yaw row zero:
+    rank 3, allowed, unlike senses that tie a nonzero yaw row to the others."""
+    v = preset("paper").with_(drag_torque_coefficient=0.0)
+    assert np.linalg.matrix_rank(v.mixer) == 3 and not v.mixer[3].any()
+    np.testing.assert_allclose(v.hover_speeds, preset("paper").hover_speeds, rtol=1e-12)

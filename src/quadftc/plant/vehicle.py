@@ -157,7 +157,8 @@ class Vehicle:
         if np.linalg.matrix_rank(self.mixer[:3]) < 3:
             raise ValueError("rotors: the positions make no torque about some axis "
                              "(all rotors on one line)")
-        if np.linalg.matrix_rank(self.mixer) < 4:
+        if np.any(self.mixer[3] != 0.0) and np.linalg.matrix_rank(self.mixer) < 4:
+            # (d = 0 leaves yaw unactuated on purpose: the paper study's assumption)
             senses = ", ".join(r.direction for r in self.rotors)
             raise ValueError(f"rotors: turning {senses}, their drag torques make no yaw "
                              "torque of their own (a quadrotor's opposite rotors turn the same "
