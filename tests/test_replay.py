@@ -200,6 +200,36 @@ def test_a_damaged_ulog_is_replayed_with_a_warning_and_marked(tmp_path, capsys):
     assert "| `damaged.ulg` (damaged) |" in bad_md and "(damaged) |" not in good_md
 
 
+@pytest.mark.parametrize("changes,ratio", [({}, None), ({"mass_kg": 1.5}, 1 / 1.5),
+                                           ({"thrust_coefficient": 1.3}, 1.3),
+                                           ({"mass_kg": 1.2}, None)])
+def test_a_vehicle_that_does_not_match_the_logs_commands_is_warned_of(tmp_path, changes,
+                                                                       ratio):
+    """The commands of a simulated x450 log lift 1.004 of its weight on average while
+    airborne; replayed on a vehicle that is heavier or whose rotors lift more, the ratio
+    moves by that factor, and beyond 1.25 either way the replay says so."""
+    import warnings
+
+    from quadftc._schema import PhysicsWarning
+
+    write_px4_csv(simulate(_flight(Fault(4, 12.0, type="off"))), X450, tmp_path, "f")
+    log = read_csv_folder(tmp_path, "f")
+    v = X450.with_(**{k: getattr(X450, k) * f for k, f in changes.items()})
+    base = replay(log, X450).lift_over_weight
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        r = replay(log, v)
+    said = [str(w.message) for w in seen if issubclass(w.category, PhysicsWarning)]
+    factor = float(np.prod([1 / f if k == "mass_kg" else f for k, f in changes.items()]))
+    # (the window ends at the alarm, which another thrust coefficient moves by a sample)
+    assert r.lift_over_weight == pytest.approx(base * factor, rel=1e-3)
+    expected = [] if ratio is None else [
+        f"log 'f': its commands lift {r.lift_over_weight:.2f} times the weight of vehicle 'x450' "
+        "while airborne: is --vehicle the vehicle flown, with its throttle map? "
+        "(metrics.json lift_over_weight)"]
+    assert said == expected
+
+
 def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
     import csv as _csv
     import json
@@ -214,13 +244,15 @@ def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
     m = json.loads((out / "f" / "metrics.json").read_text())
     assert set(m) == {"log", "detector", "loss_threshold", "grid_dt_s", "gyro_noise_rad_s",
                       "command_topic", "command_instance", "motor_channels",
-                      "motor_channels_from", "log_damaged", "detected", "detection_time_s",
+                      "motor_channels_from", "log_damaged", "lift_over_weight", "detected",
+                      "detection_time_s",
                       "isolated_motor", "estimated_effectiveness", "airborne_s",
                       "fault_time_s", "fault_motor",
                       "false_alarm", "detection_delay_s", "isolation_correct"}
     assert m["motor_channels"] == [1, 2, 3, 4] and "no output functions" in \
         m["motor_channels_from"]
     assert m["log_damaged"] is False
+    assert m["lift_over_weight"] == pytest.approx(1.0, abs=0.02)  # measured 1.004
     assert m["detector"] == "rate" and m["loss_threshold"] == pytest.approx(0.1)
     assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4
     assert m["isolation_correct"] is True and len(m["estimated_effectiveness"]) == 4

@@ -50,7 +50,7 @@ def test_metrics_of_an_alarm_after_the_labelled_fault():
     assert m == {"detector": "rate", "loss_threshold": 0.3, "grid_dt_s": 0.1,
                  "gyro_noise_rad_s": 0.004, "command_topic": "actuator_motors",
                  "command_instance": 2, "motor_channels": None, "motor_channels_from": None,
-                 "log_damaged": False, "detected": True, "detection_time_s": 0.55,
+                 "log_damaged": False, "lift_over_weight": None, "detected": True, "detection_time_s": 0.55,
                  "isolated_motor": 3, "estimated_effectiveness": [1.0, 0.99, 0.1, 0.97],
                  "airborne_s": pytest.approx(0.7), "fault_time_s": 0.5, "fault_motor": 3,
                  "false_alarm": False, "detection_delay_s": pytest.approx(0.05),

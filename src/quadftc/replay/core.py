@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import jit
-from .._schema import InputError, replace
+from .._schema import InputError, replace, warn
 from ..control.gains import rate_detector
 from ..fdi.detection import (
     DS_DETECTED,
@@ -71,6 +71,7 @@ MAX_SAMPLES = 20_000_000
 SETTLE_S = 1.0  # the detector starts this long after the land detector says airborne
 NOISE_WINDOW_S = 5.0  # the gyro noise is measured over the first airborne seconds
 EFF_WINDOW_S = (0.05, 0.15)  # estimated effectiveness: mean over this window after the alarm
+LIFT_BAND = 1.25  # commands lifting more than this, or less than 1 / this, of the weight: warn
 N_OUT = 1 + 3 + N_ROTORS + 2  # t, filtered innovation, lost fractions, r1, r2
 
 
@@ -272,6 +273,19 @@ class Replay:
     detection_time_s: float | None
     isolated_motor: int | None
     estimated_effectiveness: list[float]
+    lift_over_weight: float | None = None  # `lift_over_weight` of the replay
+
+
+def lift_over_weight(p: Prepared, v: Vehicle, t_end: float | None) -> float | None:
+    """The thrust the commanded rotor speeds give on vehicle v (its thrust coefficients),
+    averaged over the airborne samples before t_end [s] (the alarm), over v's weight; None
+    without such samples. Near 1 when v is the vehicle flown: a flight starts and ends at
+    rest, so its mean vertical acceleration is about 0."""
+    w = p.airborne & (p.t < (np.inf if t_end is None else t_end))
+    if not w.any():
+        return None
+    lift = (p.cmd[w] ** 2) @ v.mixer[0]
+    return float(lift.mean() / (v.mass_kg * v.gravity_m_s2))
 
 
 def replay(log: Log, v: Vehicle, kind: str = "rate", loss_threshold: float | None = None,
@@ -302,5 +316,10 @@ def replay(log: Log, v: Vehicle, kind: str = "rate", loss_threshold: float | Non
         win = np.zeros(len(p.t), bool)
         win[np.flatnonzero(p.airborne)[-1]] = True
     eff = np.clip(1.0 - est[win].mean(axis=0), 0.0, 1.0)
+    ratio = lift_over_weight(p, v, t_det)
+    if ratio is not None and not 1.0 / LIFT_BAND <= ratio <= LIFT_BAND:
+        warn(f"log {log.name!r}: its commands lift {ratio:.2f} times the weight of vehicle "
+             f"{v.name!r} while airborne: is --vehicle the vehicle flown, with its throttle "
+             "map? (metrics.json lift_over_weight)")
     return Replay(p, det, out, bool(detected), t_det,
-                  int(ds[DS_MOTOR]) if detected else None, [float(e) for e in eff])
+                  int(ds[DS_MOTOR]) if detected else None, [float(e) for e in eff], ratio)

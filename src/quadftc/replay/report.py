@@ -74,6 +74,7 @@ def metrics(rp: Replay, label: Label | None) -> dict:
         "motor_channels": list(p.motor_channels) if p.motor_channels else None,
         "motor_channels_from": p.motor_channels_from,
         "log_damaged": p.log_damaged,
+        "lift_over_weight": finite_or_none(rp.lift_over_weight),
         "detected": rp.detected, "detection_time_s": finite_or_none(rp.detection_time_s),
         "isolated_motor": rp.isolated_motor,
         "estimated_effectiveness": [finite_or_none(e) for e in rp.estimated_effectiveness],
