@@ -162,13 +162,17 @@ def takeoff_point(path: PathSpec, duration: float) -> tuple[float, float]:
     return float(ref[REF_POS]), float(ref[REF_POS + 1])
 
 
+def check_grid(duration: float) -> np.ndarray:
+    """Every 1 / CHECK_HZ [s] from 0 to duration [s], both ends included."""
+    return np.linspace(0.0, duration, max(2, int(duration * CHECK_HZ) + 1))
+
+
 def check_times(path: PathSpec, duration: float) -> np.ndarray:
     """The times [s] a path is checked at: every 1 / CHECK_HZ from 0 to duration, and on each
     piece of its table shorter than PIECE_SAMPLES / CHECK_HZ (a CSV file sampled faster than
     CHECK_HZ) its start and PIECE_SAMPLES - 1 evenly spaced times inside, so that no piece
     goes unseen."""
-    n = max(2, int(duration * CHECK_HZ) + 1)
-    ts = np.linspace(0.0, duration, n)
+    ts = check_grid(duration)
     table = path_table(path, duration)
     if int(table[P_KIND]) != KIND_PIECES:
         return ts
@@ -245,6 +249,6 @@ def noise_hint(path: CsvPath) -> str:
 
 
 __all__ = ["PATH_NAMES", "REF_YAW", "CirclePath", "CsvPath", "Figure8Path", "HoverPath",
-           "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "check_times",
-           "load_path", "noise_hint", "parse_path_csv", "parse_path_toml", "path_demands",
-           "path_table", "reference", "sample_path", "takeoff_point"]
+           "LinePath", "PaperPath", "PathSpec", "WaypointsPath", "check_feasible", "check_grid",
+           "check_times", "load_path", "noise_hint", "parse_path_csv", "parse_path_toml",
+           "path_demands", "path_table", "reference", "sample_path", "takeoff_point"]

@@ -9,7 +9,15 @@ import numpy as np
 
 from .._schema import InputError
 from ..plant.vehicle import Vehicle
-from . import CHECK_HZ, PIECE_SAMPLES, THRUST_USE, check_feasible, noise_hint, path_demands
+from . import (
+    CHECK_HZ,
+    PIECE_SAMPLES,
+    THRUST_USE,
+    check_feasible,
+    check_grid,
+    noise_hint,
+    path_demands,
+)
 from .evaluate import REF_ACC, REF_JERK, REF_POS, REF_VEL, REF_YAW_RATE
 from .specs import CsvPath, PathSpec
 
@@ -83,9 +91,8 @@ def describe_path(path: PathSpec, vehicle: Vehicle, duration: float) -> list[str
         motion = f"still moving at the end of the flight ({duration:g} s)"
     else:
         motion = f"at rest from t = {ts[moving[-1] + 1]:.2f} s"
-    grid = max(2, int(duration * CHECK_HZ) + 1)
     finer = (f" and at least {PIECE_SAMPLES} times on each piece shorter than "
-             f"{PIECE_SAMPLES / CHECK_HZ:g} s" if len(ts) > grid else "")
+             f"{PIECE_SAMPLES / CHECK_HZ:g} s" if len(ts) > len(check_grid(duration)) else "")
     lines = [f"path {path.label!r} over a {duration:g} s flight, sampled at {CHECK_HZ:g} Hz"
              f"{finer}:",
              f"{extent}; {length:.4g} m flown; {motion}"]

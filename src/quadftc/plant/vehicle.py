@@ -167,7 +167,7 @@ class Vehicle:
             raise ValueError("rotors: each rotor needs one opposite rotor (across the centre "
                              "of mass); these positions do not pair up")
         s = self.hover_squared_speeds
-        if s is None or np.any(s <= 0):  # (None cannot happen with a full-rank mixer)
+        if s is None or np.any(s <= 0):  # (None: unreachable after the rank checks above)
             shown = None if s is None else np.round(s, 1).tolist()
             raise ValueError("the vehicle cannot hover: some rotor would need negative thrust "
                              f"(hover solution O^2 = {shown})")

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import dataclasses
 import io
 import re
 from dataclasses import dataclass, field
@@ -182,23 +181,22 @@ def read_ulog(file: Path, channels: Channels | None = None) -> Log:
     why = airframe_problem(params)
     if why:
         raise InputError(f"log {file.name!r}: {why}")
-    log = _assemble(file.name, int(ulog.start_timestamp), topics, multi, params,
-                    [channels] if channels else motor_channels(params))
     if ulog.file_corruption:
         warn(f"log {file.name!r} is damaged: pyulog skipped what it could not read, so its "
              "replay may be wrong (metrics.json log_damaged)")
-        log = dataclasses.replace(log, damaged=True)
-    return log
+    return _assemble(file.name, int(ulog.start_timestamp), topics, multi, params,
+                     [channels] if channels else motor_channels(params),
+                     damaged=bool(ulog.file_corruption))
 
 
 def _assemble(name: str, start_us: int, topics: dict[str, dict[str, np.ndarray]],
               multi: dict[str, dict[int, dict[str, np.ndarray]]], params: dict[str, float],
-              maps: list[Channels] | str) -> Log:
+              maps: list[Channels] | str, damaged: bool = False) -> Log:
     """A reader's topics as a Log: the motor instance and channel map picked, then checked."""
     instances, ch = _pick_instances(multi, topics, maps)
     _check(topics, f"log {name!r}", ch)
     return Log(name, start_us, topics, params, instances,
-               ch if isinstance(ch, Channels) else IDENTITY)
+               ch if isinstance(ch, Channels) else IDENTITY, damaged)
 
 
 def _pick_instances(multi: dict[str, dict[int, dict[str, np.ndarray]]],
