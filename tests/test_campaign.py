@@ -121,6 +121,8 @@ def test_valid_spec_groups_and_chunks():
     (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\ninertia_eror = 0.1"),
      "pairs[0].spin.inertia_eror"),
     (("robust_mssc = true", "robust_mssc = true\n[pairs.spin]\nki = 30.0"), "ki=30"),
+    (("robust_mssc = true", "robust_mssc = 1"),
+     "key 'pairs[0].robust_mssc': input should be a valid boolean, got 1"),
     (("robust_mssc = true", "robust_mssc = true\npartial_threshold = 1.2"),
      "pairs[0].partial_threshold': input should be less than or equal to 1, got 1.2"),
     (('controller = "spin"', 'controller = "aftc"\npartial_threshold = 0.3'),

@@ -128,7 +128,14 @@ def test_rgb_array_render_shows_the_vehicle():
 
 @pytest.mark.parametrize("kwargs,needle", [({"control_hz": 300.0}, "control_hz"),
                                           ({"vehicle": "nope"}, "nope"),
-                                          ({"action_mode": "torques"}, "action_mode")])
+                                          ({"action_mode": "torques"}, "action_mode"),
+                                          ({"observe_detector": 1}, "observe_detector"),
+                                          ({"wind_speed_m_s": (5.0, 1.0)},
+                                           r"wind_speed_m_s must have min <= max, got \[5"),
+                                          ({"faults": {"severity": (1.0, 0.3)}},
+                                           "faults.severity must have min <= max"),
+                                          ({"faults": {"onset_s": (9.0, 6.0)}},
+                                           r"faults.onset_s must have min <= max, got \[9")])
 def test_bad_env_options_are_refused_naming_them(kwargs, needle):
     with pytest.raises(Exception, match=needle):
         gym.make("quadftc/HoverFault-v0", **kwargs)

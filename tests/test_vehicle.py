@@ -130,6 +130,8 @@ BAD = [
     (dict(name="a\nb"), "name"),
     (dict(gravity_m_s2=0.0), "gravity_m_s2"),
     (dict(tilt_max_deg=90.0), "tilt_max_deg"),
+    (dict(gyroscopic=1), "gyroscopic"),
+    (dict(rotor_reaction_torque="yes"), "rotor_reaction_torque"),
 ]
 
 
@@ -185,6 +187,8 @@ def test_vehicle_file_errors_name_key_and_value():
                                    'direction = "up"\n\n[[rotors]]\nposition_m = [0.1591, 0.1591]')
                       .replace('position_m = [-0.1591, 0.1591]\ndirection = "ccw"',
                                'position_m = [-0.1591, 0.1591]\ndirection = "up"'))
+    with pytest.raises(InputError, match=r"key 'gyroscopic': .* a valid boolean, got 1"):
+        parse_vehicle(text.replace("gyroscopic = true", "gyroscopic = 1"))
     with pytest.raises(InputError, match="unknown key 'mass'"):
         parse_vehicle("mass = 3\n" + text)
     with pytest.raises(InputError, match="unknown key .throttle_map.mass."):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from typing import Any, TypeVar, dataclass_transform
+from typing import Annotated, Any, TypeVar, dataclass_transform
 
 from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
 from pydantic.dataclasses import dataclass as _pydantic_dataclass
@@ -49,6 +49,16 @@ def bounds(ge: float | None = None, le: float | None = None, *, gt: float | None
     """Field spec of a strict, bounded number: `Annotated[float, bounds(0.0, 1.0)]` (an int
     is accepted as a float; bools and strings are not numbers; floats are finite by CONFIG)."""
     return Field(strict=True, ge=ge, le=le, gt=gt, lt=lt)
+
+
+# A strict boolean: true or false only (TOML's 1 or a string "yes" is not a flag).
+Flag = Annotated[bool, Field(strict=True)]
+
+
+def check_range(name: str, r: tuple[float, float]) -> None:
+    """A [min, max] range in that order (ValueError naming it otherwise)."""
+    if r[0] > r[1]:
+        raise ValueError(f"{name} must have min <= max, got {list(r)}")
 
 
 def replace(obj: T, **changes: Any) -> T:

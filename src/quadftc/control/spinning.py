@@ -33,7 +33,7 @@ from scipy.optimize import minimize
 
 from .._cache import cached_array, path_of
 from .._jit import jit_inline
-from .._schema import InputError, PhysicsWarning, bounds, frozen
+from .._schema import Flag, InputError, PhysicsWarning, bounds, frozen
 from ..paths.evaluate import REF_ACC, REF_JERK, REF_POS, REF_VEL
 from ..plant.model import (
     E_P,
@@ -573,9 +573,9 @@ class SpinConfig:
     thrust_use: Annotated[float, bounds(gt=0.0, le=1.0)] = 1.0
     inertia_error: Annotated[float, bounds(0.0, 0.6)] = 0.6
     asymmetry_error: Annotated[float, bounds(0.0, 0.6)] = 0.3
-    pair_only: bool = False
+    pair_only: Flag = False
     vertical_scale: Annotated[float, bounds(1.0, 10.0)] = VERTICAL_SCALE
-    feedforward: bool = True
+    feedforward: Flag = True
 
     def __post_init__(self) -> None:
         # Routh: s^3 + kd s^2 + kp s + ki has every root in the left half-plane iff kp, kd,

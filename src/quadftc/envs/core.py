@@ -23,7 +23,7 @@ from numba import prange
 from pydantic import field_validator
 
 from .._jit import jit, jit_parallel
-from .._schema import bounds, frozen, warn
+from .._schema import Flag, bounds, check_range, frozen, warn
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..fdi.detection import DS_DETECTED, DS_EST, DS_MOTOR, DS_TIME, N_DET_STATE, DetectorConfig
 from ..fdi.observer import OS_INNOV, OS_ROTOR, ObserverConfig
@@ -82,13 +82,17 @@ class FaultDistribution:
             raise ValueError("must not be empty")
         return v
 
+    def __post_init__(self) -> None:
+        check_range("faults.onset_s", self.onset_s)
+        check_range("faults.severity", self.severity)
+
     def draw(self, rng: np.random.Generator) -> tuple[Fault, ...]:
         if rng.random() < self.none_probability:
             return ()
         motor = int(self.motors[rng.integers(len(self.motors))])
         ftype = self.types[rng.integers(len(self.types))]
-        at = float(rng.uniform(min(self.onset_s), max(self.onset_s)))
-        sev = float(rng.uniform(min(self.severity), max(self.severity)))
+        at = float(rng.uniform(*self.onset_s))
+        sev = float(rng.uniform(*self.severity))
         if ftype == "stuck":
             return (Fault(motor, at, type="stuck", speed=0.0),)
         if ftype in ("loss", "intermittent"):
@@ -114,7 +118,7 @@ class EnvConfig:
     turbulence: Turbulence = "none"
     control_hz: Annotated[float, bounds(1.0, PHYSICS_HZ)] = 100.0
     action_mode: Literal["rotors", "rates"] = "rotors"
-    observe_detector: bool = False
+    observe_detector: Flag = False
     duration_s: Annotated[float, bounds(0.01, 3600.0)] = 20.0
     scheme: Literal["spin", "aftc"] = "spin"
 
@@ -127,7 +131,8 @@ class EnvConfig:
         return v
 
     def __post_init__(self) -> None:
-        lo, hi = sorted(self.faults.onset_s)
+        check_range("wind_speed_m_s", self.wind_speed_m_s)
+        lo, hi = self.faults.onset_s
         if self.faults.none_probability == 1.0:
             return
         if lo >= self.duration_s or hi > self.duration_s:  # a short episode is not refused
@@ -153,7 +158,7 @@ def draw_scenario(cfg: EnvConfig, v: Vehicle, rng: np.random.Generator) -> Scena
     """The scenario of one episode, from the episode's generator."""
     faults = cfg.faults.draw(rng)
     lo, hi = cfg.wind_speed_m_s
-    wind = WindConfig(mean_speed_m_s=float(rng.uniform(min(lo, hi), max(lo, hi))),
+    wind = WindConfig(mean_speed_m_s=float(rng.uniform(lo, hi)),
                       mean_direction_rad=float(rng.uniform(0.0, 2 * np.pi)),
                       turbulence=cfg.turbulence)
     seed = int(rng.integers(0, 2**31 - 1))

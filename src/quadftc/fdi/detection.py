@@ -45,7 +45,7 @@ from typing import Annotated, Literal
 import numpy as np
 
 from .._jit import jit_inline
-from .._schema import bounds, frozen
+from .._schema import Flag, bounds, frozen
 from ..plant.vehicle import N_ROTORS, V_B, V_HOVER, V_KM_DOWN, V_KM_UP, V_SIG
 
 (D_SIGMA_PHI, D_SIGMA_THETA, D_PERSIST, D_ENABLED, D_EST_TAU, D_CONFIRM, D_KIND, D_RATE_TAU,
@@ -93,7 +93,7 @@ class DetectorConfig:
     sigma_phi: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
     sigma_theta: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
     persistence: Annotated[int, bounds(1, 10_000)] = 1
-    enabled: bool = True
+    enabled: Flag = True
     est_tau: Annotated[float, bounds(1e-4, 10.0)] = 0.01
     confirm: Annotated[float, bounds(0.0, 1.0)] = 0.0
     kind: Literal["paper", "rate"] = "paper"

@@ -25,7 +25,7 @@ from typing import Annotated, Literal
 import numpy as np
 
 from .._jit import jit, jit_inline
-from .._schema import bounds, frozen
+from .._schema import Flag, bounds, frozen
 from ..plant.model import (
     E_P,
     E_PHI,
@@ -102,7 +102,7 @@ class ObserverConfig:
     kind: Literal["theorem1", "luenberger"] = "theorem1"
     eta: Annotated[float, bounds(gt=0.0, le=1000.0)] = 10.0
     gain: Annotated[float, bounds(gt=0.0, le=1000.0)] = 10.0
-    limits: bool = True
+    limits: Flag = True
     table2: StateLimits = TABLE2
 
     def pack(self) -> np.ndarray:

@@ -23,7 +23,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 
-from .._schema import InputError, PhysicsWarning, bounds, frozen, replace, validate
+from .._schema import Flag, InputError, PhysicsWarning, bounds, frozen, replace, validate
 
 N_ROTORS = 4
 TRIANGLE_WARN = 0.05  # measured inertia may break the triangle inequality by this much
@@ -132,8 +132,8 @@ class Vehicle:
     rotational_drag_n_m_s: Drag3 = (0.0, 0.0, 0.0)
     rotational_drag_quadratic_n_m_s2: Drag3 = (0.0, 0.0, 0.0)
     gravity_m_s2: Annotated[float, bounds(gt=0.0, le=30.0)] = 9.806
-    gyroscopic: bool = True
-    rotor_reaction_torque: bool = False
+    gyroscopic: Flag = True
+    rotor_reaction_torque: Flag = False
     tilt_max_deg: Annotated[float, bounds(5.0, 80.0)] = 30.0
     throttle_map: ThrottleMap | None = None
     description: str = ""

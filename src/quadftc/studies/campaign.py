@@ -32,7 +32,16 @@ import numpy as np
 from pydantic import ValidationError, field_validator
 
 from .._build import build_digest
-from .._schema import MAX_DURATION_S, InputError, bounds, explain, frozen, replace
+from .._schema import (
+    MAX_DURATION_S,
+    Flag,
+    InputError,
+    bounds,
+    check_range,
+    explain,
+    frozen,
+    replace,
+)
 from .._version import __version__
 from ..control.gains import detector_for, mssc_for, observer_for
 from ..control.mssc import MSSCConfig
@@ -67,11 +76,6 @@ def _pair_range(v: Any) -> Any:
     return v
 
 
-def _check_range(name: str, r: tuple[float, float]) -> None:
-    if r[0] > r[1]:
-        raise ValueError(f"{name} must have min <= max, got {list(r)}")
-
-
 @frozen
 class CampaignTable:
     """[campaign]: label, root seed, flight length [s], flights per group, chunk size,
@@ -102,7 +106,7 @@ class CampaignTable:
                 raise ValueError(f"campaign.{key} needs 1 to {MAX_LIST} entries, got {len(items)}")
             if len(set(items)) != len(items):
                 raise ValueError(f"campaign.{key} repeats an entry: {list(items)}")
-        _check_range("campaign.switch_delay_s", self.switch_delay_s)
+        check_range("campaign.switch_delay_s", self.switch_delay_s)
 
 
 @frozen
@@ -120,7 +124,7 @@ class WindTable:
         return _pair_range(v)
 
     def __post_init__(self) -> None:
-        _check_range("wind.mean_speed_m_s", self.mean_speed_m_s)
+        check_range("wind.mean_speed_m_s", self.mean_speed_m_s)
 
 
 Seconds = Annotated[float, bounds(1e-3, 1e4)]
@@ -160,7 +164,7 @@ class FaultsTable:
             raise ValueError("faults.types needs at least one type")
         for key in ("time_window_s", "severity", "period_s", "duty", "ramp_s", "length_s"):
             if getattr(self, key) is not None:
-                _check_range(f"faults.{key}", getattr(self, key))
+                check_range(f"faults.{key}", getattr(self, key))
         names = self.types if isinstance(self.types, tuple) else tuple(self.types)
         phase, dt = self.period_s[0] * min(self.duty[0], 1.0 - self.duty[1]), Scenario().dt
         if "intermittent" in names and phase < dt:  # as Scenario checks each flight
@@ -186,10 +190,10 @@ class Pair:
     name: str
     controller: Literal["aftc", "mssc", "pid", "spin"]
     observer: Literal["theorem1", "luenberger"]
-    observer_limits: bool = True
+    observer_limits: Flag = True
     threshold_rad: Annotated[float, bounds(gt=0.0, le=np.pi)] = 0.02
     persistence: Annotated[int, bounds(1, 10_000)] = 1
-    robust_mssc: bool = False
+    robust_mssc: Flag = False
     confirm_loss: Annotated[float, bounds(0.0, 1.0)] = 0.0
     detector: Literal["paper", "rate"] = "paper"
     loss_threshold: Annotated[float, bounds(gt=0.0, le=1.0)] | None = None
