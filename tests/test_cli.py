@@ -329,6 +329,8 @@ BAD = [
     (["run", "--seed", "4294967296"], "'4294967296'"),
     (["run", "--persistence", "0"], "'0'"),
     (["run", "--path", "spiral"], "'spiral'"),
+    (["run", "--path", "figure-eight"], "got 'figure-eight' (did you mean 'figure8'?)"),
+    (["run", "--vehicle", "X450"], "got 'X450' (did you mean 'x450'?)"),
     (["run", "--path", "/nonexistent/p.csv"], "p.csv"),
     (["run", "--fault", "motor=1", "--fault-motor", "2"], "not both"),
     (["run", "--fault", "motor=1,type=jam"], "jam"),

@@ -221,6 +221,8 @@ def test_toml_path_files(tmp_path):
         parse_path_toml('type = "circle"\nradius = 1\n')
     with pytest.raises(InputError, match="key 'type'.*'spiral'"):
         parse_path_toml('type = "spiral"\n')
+    with pytest.raises(InputError, match=r"got 'circel' \(did you mean 'circle'\?\)"):
+        parse_path_toml('type = "circel"\n')
     with pytest.raises(InputError, match="repeats"):
         parse_path_toml('type = "waypoints"\npoints_m = [[0, 0, 1], [0, 0, 1]]\n')
     with pytest.raises(InputError, match=r"\.json"):

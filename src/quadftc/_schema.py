@@ -11,6 +11,7 @@ allow (the bounds are in the field declarations).
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import warnings
 from typing import Annotated, Any, TypeVar, dataclass_transform
@@ -53,6 +54,12 @@ def bounds(ge: float | None = None, le: float | None = None, *, gt: float | None
 
 # A strict boolean: true or false only (TOML's 1 or a string "yes" is not a flag).
 Flag = Annotated[bool, Field(strict=True)]
+
+
+def near_hint(value: object, names: list[str], form: str = "'{}'") -> str:
+    """' (did you mean ...?)' with the name closest to value (difflib), or '' if none is."""
+    near = difflib.get_close_matches(str(value), names, n=1)
+    return f" (did you mean {form.format(near[0])}?)" if near else ""
 
 
 def check_range(name: str, r: tuple[float, float]) -> None:

@@ -19,7 +19,7 @@ from typing import cast
 import numpy as np
 from pydantic import ValidationError
 
-from .._schema import InputError, explain, validate
+from .._schema import InputError, explain, near_hint, validate
 from ..plant.vehicle import Vehicle
 from .evaluate import (
     KIND_PIECES,
@@ -76,7 +76,7 @@ def parse_path_toml(text: str, where: str = "path: ", base: Path | None = None) 
         return _csv_from_toml(data, where, base)
     if not isinstance(kind, str) or kind not in FAMILIES:
         raise InputError(f"{where}key 'type' must be one of {', '.join([*FAMILIES, 'csv'])}, "
-                         f"got {kind!r}")
+                         f"got {kind!r}{near_hint(kind, [*FAMILIES, 'csv'])}")
     return cast(PathSpec, validate(FAMILIES[kind], data, where))
 
 
@@ -131,7 +131,7 @@ def load_path(name_or_file: str | Path) -> PathSpec:
     p = Path(key)
     if p.suffix.lower() not in (".toml", ".csv"):
         raise InputError(f"path must be one of {', '.join(PATH_NAMES)} or a .toml or .csv "
-                         f"file, got {key!r}")
+                         f"file, got {key!r}{near_hint(key, list(PATH_NAMES))}")
     return _read_path(p, key)
 
 

@@ -23,7 +23,16 @@ from typing import Annotated, Literal
 
 import numpy as np
 
-from .._schema import Flag, InputError, PhysicsWarning, bounds, frozen, replace, validate
+from .._schema import (
+    Flag,
+    InputError,
+    PhysicsWarning,
+    bounds,
+    frozen,
+    near_hint,
+    replace,
+    validate,
+)
 
 N_ROTORS = 4
 TRIANGLE_WARN = 0.05  # measured inertia may break the triangle inequality by this much
@@ -495,7 +504,7 @@ def load_vehicle(name_or_file: str | Path) -> Vehicle:
     p = Path(key)
     if p.suffix.lower() != ".toml":
         raise InputError(f"vehicle must be a preset ({', '.join(PRESET_NAMES)}) or a .toml "
-                         f"file, got {key!r}")
+                         f"file, got {key!r}{near_hint(key, list(PRESET_NAMES))}")
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -509,7 +518,8 @@ def load_vehicle(name_or_file: str | Path) -> Vehicle:
 def preset(name: str) -> Vehicle:
     """A preset vehicle (the TOML files under quadftc/plant/presets)."""
     if name not in PRESET_NAMES:
-        raise InputError(f"unknown vehicle preset {name!r} (one of {', '.join(PRESET_NAMES)})")
+        raise InputError(f"unknown vehicle preset {name!r} (one of {', '.join(PRESET_NAMES)})"
+                         f"{near_hint(name, list(PRESET_NAMES))}")
     text = resources.files("quadftc.plant").joinpath(f"presets/{name}.toml").read_text("utf-8")
     return parse_vehicle(text, f"preset {name}: ")
 

@@ -16,7 +16,6 @@ whatever the chunking, the scheduler or the order in which chunks finish.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import json
 import math
@@ -40,6 +39,7 @@ from .._schema import (
     check_range,
     explain,
     frozen,
+    near_hint,
     replace,
 )
 from .._version import __version__
@@ -283,8 +283,7 @@ def _unknown_keys(where: str, table: Any, cls: Any) -> None:
     names = [f.name for f in dataclasses.fields(cls)]
     for key in table:
         if key not in names:
-            near = difflib.get_close_matches(str(key), names, n=1)
-            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            hint = near_hint(key, names)
             raise SpecError(f"unknown key '{where}.{key}'{hint}")
 
 
@@ -304,8 +303,7 @@ def parse_spec(text: str) -> Spec:
         raise SpecError(f"not valid TOML: {e}") from None
     for key in raw:
         if key not in TABLES:
-            near = difflib.get_close_matches(str(key), list(TABLES), n=1)
-            hint = f" (did you mean '[{near[0]}]'?)" if near else ""
+            hint = near_hint(key, list(TABLES), "'[{}]'")
             if key == "vehicle":
                 hint = " (vehicles go in campaign.vehicles, uncertainty in [uncertainty])"
             raise SpecError(f"unknown table '[{key}]'{hint}")
