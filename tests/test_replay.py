@@ -225,8 +225,8 @@ def test_a_vehicle_that_does_not_match_the_logs_commands_is_warned_of(tmp_path, 
     assert r.lift_over_weight == pytest.approx(base * factor, rel=1e-3)
     expected = [] if ratio is None else [
         f"log 'f': its commands lift {r.lift_over_weight:.2f} times the weight of vehicle 'x450' "
-        "while airborne: is --vehicle the vehicle flown, with its throttle map? "
-        "(metrics.json lift_over_weight)"]
+        "while airborne: is it the vehicle flown, with its throttle map? "
+        "(the vehicle argument, --vehicle of quadftc replay; lift_over_weight)"]
     assert said == expected
 
 

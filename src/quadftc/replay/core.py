@@ -319,7 +319,7 @@ def replay(log: Log, v: Vehicle, kind: str = "rate", loss_threshold: float | Non
     ratio = lift_over_weight(p, v, t_det)
     if ratio is not None and not 1.0 / LIFT_BAND <= ratio <= LIFT_BAND:
         warn(f"log {log.name!r}: its commands lift {ratio:.2f} times the weight of vehicle "
-             f"{v.name!r} while airborne: is --vehicle the vehicle flown, with its throttle "
-             "map? (metrics.json lift_over_weight)")
+             f"{v.name!r} while airborne: is it the vehicle flown, with its throttle map? "
+             "(the vehicle argument, --vehicle of quadftc replay; lift_over_weight)")
     return Replay(p, det, out, bool(detected), t_det,
                   int(ds[DS_MOTOR]) if detected else None, [float(e) for e in eff], ratio)
