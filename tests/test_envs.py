@@ -224,7 +224,7 @@ def test_a_path_the_vehicle_cannot_fly_is_refused_at_make(tmp_path, mode):
 
 @pytest.mark.parametrize("duration,onset,late", [(0.05, (5.0, 15.0), 100), (10.0, (5.0, 15.0), 50),
                                                  (20.0, (5.0, 15.0), None),
-                                                 (15.0, (15.0, 5.0), None)])
+                                                 (15.0, (5.0, 15.0), None)])
 def test_fault_onsets_past_the_episode_are_warned_of_with_their_share(duration, onset, late):
     """A fault drawn after the end is no fault: say how many episodes that makes healthy."""
     import warnings

@@ -257,8 +257,9 @@ def test_replay_outputs_have_exactly_their_documented_keys(tmp_path):
     assert m["grid_dt_s"] == pytest.approx(1.0 / GYRO_HZ) and m["fault_motor"] == 4
     assert m["isolation_correct"] is True and len(m["estimated_effectiveness"]) == 4
     # The simulated controller turns motor 4 off at the switch, which freezes its estimate
-    # part-way (measured 0.57; the others within 0.05 of 1).
-    assert m["estimated_effectiveness"][3] < min(m["estimated_effectiveness"][:3]) - 0.3
+    # part-way (measured 0.71, 0.57 before the spin table had a point at r_on; the others
+    # within 0.05 of 1).
+    assert m["estimated_effectiveness"][3] < min(m["estimated_effectiveness"][:3]) - 0.2
     assert m["airborne_s"] == pytest.approx(12.0, abs=0.05)  # 13 s, above 0.1 m from 1.0 s
     s = json.loads((out / "summary.json").read_text())
     assert s["logs"] == 1 and s["detected"] == 1 and s["false_alarms"] == 0

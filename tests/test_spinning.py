@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hst
-from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, STRETCHED
+from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, SLOW_SPIN, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -902,7 +902,9 @@ def test_an_x450_campaign_flight_lost_to_its_inertia_error_survives_with_the_ban
     """Flights 179 and 173 of examples/mixed_latency.toml's x450 on the paper's path (switch
     after 18 and 40 ms, gusts, parameter uncertainty): lost with the model's gains only
     (inertia_error 0), flown with the adaptive band (measured: the campaign's x450 96.5 /
-    95.0 -> 99.0 / 99.5 % survival)."""
+    95.0 -> 99.0 / 99.5 % survival). Since the gain table has a point at r_on (2026-12-25),
+    173 without the band flips (tilt 95 degrees at 25.5 s) and flies on, RMSE after 0.30 m;
+    with it, measured: no flip, tilts 19-26 degrees, RMSE after 0.062-0.077 m."""
     from pathlib import Path
 
     from quadftc._schema import replace
@@ -914,7 +916,9 @@ def test_an_x450_campaign_flight_lost_to_its_inertia_error_survives_with_the_ban
     scn, _ = campaign_flight(spec, group, flight)
     off = simulate(scn.with_(spin=replace(scn.spin, inertia_error=0.0))).metrics
     on = simulate(scn).metrics
-    assert off["crashed"] and not on["crashed"]
+    assert off["crashed"] or off["flip_time_s"] is not None
+    assert not on["crashed"] and on["flip_time_s"] is None and on["max_tilt_deg"] < 40.0
+    assert on["rmse_post_fault_m"] < 0.1
 
 
 def test_a_campaign_flight_whose_estimate_passed_the_old_band_edge_survives_the_wider_one():
@@ -1460,3 +1464,57 @@ def test_recovery_lines_state_the_inertia_margin():
     line = recovery_lines(PHYSICAL)[0]
     assert ("; coupling zero 15.8 rad/s (0.63 of the spin, 0.9 of it if I_z were 12 % smaller); "
             "tips at") in line
+
+
+@pytest.mark.parametrize("v", [preset("x450"), SLOW_SPIN, FAST_MOTORS, PHYSICAL],
+                         ids=lambda v: v.name)
+def test_the_opposite_rotor_has_no_share_of_the_table_below_r_on(v):
+    """The tick interpolates the gain table on the spin, so the opposite rotor's share (and
+    its differential command) is nonzero from the last grid point below r_on. The grid of a
+    three-rotor plan has r_on and the steady spin as points, exactly (the step stretched to
+    a whole number of steps between them), so the share is 0 up to r_on and rises past it,
+    and the design at r_on has one input. Before, on SLOW_SPIN (step 1.13 rad/s) the
+    opposite rotor came in at 3.00 rad/s, inside its coupling window (3.07), not at r_on =
+    3.99. A two-rotor plan keeps the plain grid, bit for bit."""
+    from quadftc.control.spinning import GRID_HIGH, GRID_LOW, N_GRID, _rho_at, spin_grid
+
+    cfg = SpinConfig()
+    for lost in (1, 2, 3, 4):
+        plan = recovery_plan(v, lost, cfg)
+        rs = spin_grid(plan)
+        top = abs(plan.steady.spin)
+        nominal = (GRID_HIGH - GRID_LOW) * top / (N_GRID - 1)
+        steps = np.diff(rs) * np.sign(plan.steady.spin)
+        np.testing.assert_allclose(steps, steps.mean(), rtol=1e-12)
+        assert list(np.abs(rs)).count(top) == 1  # where the tables settle (flown_spin)
+        if plan.rho == 0.0:
+            plain = np.sign(plan.steady.spin) * np.linspace(GRID_LOW * top, GRID_HIGH * top,
+                                                            N_GRID)
+            np.testing.assert_array_equal(rs, plain)
+            continue
+        assert abs(steps.mean() / nominal - 1.0) < 0.1
+        assert abs(abs(rs[0]) * np.sign(rs[0] * plan.steady.spin) - GRID_LOW * top) \
+            <= 0.5 * steps.mean() + 1e-12
+        shares = np.array([_rho_at(plan, float(r)) for r in rs])
+        on = list(np.abs(rs)).index(plan.r_on)  # exactly: the design there has one input
+        assert np.all(shares[:on + 1] == 0.0) and np.all(shares[on + 1:] > 1e-6)
+
+
+def test_a_heavy_slow_spinning_x_flies_on_with_the_opposite_rotor_off_to_r_on():
+    """SLOW_SPIN (3.9 kg, steady spin 30 rad/s on three rotors, spin-up about 2.5 rad/s^2),
+    the envelope's setting, each motor lost at 22 s on the paper's path and the figure-eight,
+    instant switch. With the opposite rotor in a grid step below r_on (before the grid had a
+    point at r_on) it tilted to 69-70 degrees on the paper's path (RMSE after 0.36-0.45 m)
+    and was lost on motors 2 and 3 of the figure-eight (tilts 130-133). Now, measured over
+    seeds 1-5: tilts 28-49 degrees, RMSE after 0.20-0.29 m, height lost at most 0.075 m."""
+    from quadftc import load_path
+    from quadftc.studies.envelope import envelope_setting
+
+    scns = [envelope_setting(SLOW_SPIN, load_path(p)).with_(faults=(Fault(k, 22.0),),
+                                                           duration=32.0)
+            for p in ("paper", "figure8") for k in (1, 2, 3, 4)]
+    for scn, r in zip(scns, simulate_batch(scns), strict=True):
+        m, k = r.metrics, (type(scn.path).__name__, scn.faults[0].motor)
+        assert not m["crashed"], k
+        assert m["max_tilt_deg"] < 55.0, k
+        assert m["rmse_post_fault_m"] < 0.33 and m["altitude_loss_m"] < 0.15, k

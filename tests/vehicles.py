@@ -62,3 +62,9 @@ RACER_XY = Vehicle(name="racer_xy", mass_kg=0.65, inertia_kg_m2=(0.0011, 0.0013,
 # is scheduled in from 0.86 rad/s, where its share of the thrust is still near 0.
 FAST_MOTORS = x_vehicle("fast_motors", 0.4066, (0.003449, 0.004252, 0.007458), 0.1333,
                         2.211e-6, 2.303e-8, 1.215e-6, 0.0157, 1457.7)
+# A 3.9 kg X frame with weak yaw drag for its size (d / b 0.014 m, thrust-to-weight 4.2, 42
+# ms motors; a random sweep's draw, rounded): it spins up at about 2.5 rad/s^2 to a steady
+# 30 rad/s on three rotors, so the gain table's step (1.13 rad/s) is wider than r_on's margin
+# over its uncontrollable spin (3.99 against 3.07 rad/s).
+SLOW_SPIN = x_vehicle("slow_spin", 3.9, (0.1176, 0.1249, 0.2236), 0.3294, 8.89e-6, 1.21e-7,
+                      1.07e-4, 0.042, 2123.0)

@@ -837,10 +837,23 @@ def _lqr(d: DesignPoint, cfg: SpinConfig, q_rate: float | None = None) -> np.nda
 
 
 def spin_grid(plan: RecoveryPlan) -> np.ndarray:
-    """The spin rates [rad/s] of the gain table: GRID_LOW to GRID_HIGH times the planned
-    steady spin, in the spin's direction."""
+    """The spin rates [rad/s] of the gain table, in the spin's direction: N_GRID points from
+    GRID_LOW to GRID_HIGH times the planned steady spin, the steady spin one of them (where
+    the tables settle: `flown_spin`). On three rotors r_on is one too, exactly (the share of
+    the opposite rotor is 0 there and the design has one input: `design_point`), the step
+    stretched so that a whole number of steps spans r_on to the steady spin and the grid
+    shifted by less than half a step. The tick interpolates the table, so without a point at
+    r_on the opposite rotor came in a step below it (docs/spinning-flight.md, section 1)."""
     top = abs(plan.steady.spin)
-    return np.sign(plan.steady.spin) * np.linspace(GRID_LOW * top, GRID_HIGH * top, N_GRID)
+    step = (GRID_HIGH - GRID_LOW) * top / (N_GRID - 1)
+    if plan.rho == 0.0:
+        return np.sign(plan.steady.spin) * (GRID_LOW * top + step * np.arange(N_GRID))
+    n = max(1, round((top - plan.r_on) / step))
+    step = (top - plan.r_on) / n
+    on = round((plan.r_on - GRID_LOW * top) / step)
+    rs = plan.r_on + step * (np.arange(N_GRID) - on)
+    rs[on], rs[on + n] = plan.r_on, top
+    return np.sign(plan.steady.spin) * rs
 
 
 def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list[DesignPoint],
