@@ -1518,3 +1518,23 @@ def test_a_heavy_slow_spinning_x_flies_on_with_the_opposite_rotor_off_to_r_on():
         assert not m["crashed"], k
         assert m["max_tilt_deg"] < 55.0, k
         assert m["rmse_post_fault_m"] < 0.33 and m["altitude_loss_m"] < 0.15, k
+
+
+@settings(max_examples=300, deadline=None)
+@given(top=hst.floats(0.5, 200.0), on=hst.floats(0.01, 0.8), sign=hst.sampled_from([-1.0, 1.0]))
+def test_the_spin_grid_has_r_on_and_the_steady_spin_a_stretched_step_apart(top, on, sign):
+    """Any three-rotor plan (r_on at most 0.8 of the steady spin, as recovery_plan keeps it):
+    both are grid points, exactly; the step is within 10 % of the plain grid's and the grid
+    starts within half a step of GRID_LOW times the spin."""
+    from types import SimpleNamespace
+
+    from quadftc.control.spinning import GRID_HIGH, GRID_LOW, N_GRID, spin_grid
+
+    plan = SimpleNamespace(steady=SimpleNamespace(spin=sign * top), rho=0.5, r_on=on * top)
+    rs = spin_grid(plan) * sign
+    nominal = (GRID_HIGH - GRID_LOW) * top / (N_GRID - 1)
+    step = (rs[-1] - rs[0]) / (N_GRID - 1)
+    assert list(rs).count(plan.r_on) == 1 and list(rs).count(top) == 1
+    np.testing.assert_allclose(np.diff(rs), step, rtol=1e-9)
+    assert abs(step / nominal - 1.0) <= 0.1 + 1e-12
+    assert abs(rs[0] - GRID_LOW * top) <= 0.5 * step * (1 + 1e-9)
