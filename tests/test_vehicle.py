@@ -141,6 +141,16 @@ def test_bad_values_are_refused_naming_the_key(changes, needle):
         x_quad(**changes)
 
 
+def test_a_flag_takes_true_false_or_numpys_bool_and_nothing_else():
+    """Vehicle files and configurations: a boolean, numpy's included (it is no bool subclass),
+    and no number or string (a TOML 1 was read as true)."""
+    assert x_quad(gyroscopic=np.bool_(False)).gyroscopic is False
+    assert x_quad(gyroscopic=True).gyroscopic is True
+    for bad in (1, 0, np.int64(1), 1.0, "true", None):
+        with pytest.raises(ValueError, match="gyroscopic"):
+            x_quad(gyroscopic=bad)
+
+
 def test_rotor_geometry_is_checked():
     a = 0.15
     with pytest.raises(ValueError, match=r"share position_m \[0\.15, -0\.15\]"):

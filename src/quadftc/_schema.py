@@ -16,7 +16,8 @@ import math
 import warnings
 from typing import Annotated, Any, TypeVar, dataclass_transform
 
-from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
+import numpy as np
+from pydantic import BeforeValidator, ConfigDict, Field, TypeAdapter, ValidationError
 from pydantic.dataclasses import dataclass as _pydantic_dataclass
 
 CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False, arbitrary_types_allowed=False)
@@ -52,8 +53,14 @@ def bounds(ge: float | None = None, le: float | None = None, *, gt: float | None
     return Field(strict=True, ge=ge, le=le, gt=gt, lt=lt)
 
 
-# A strict boolean: true or false only (TOML's 1 or a string "yes" is not a flag).
-Flag = Annotated[bool, Field(strict=True)]
+def _numpy_bool(v: Any) -> Any:
+    """numpy's bool as Python's (numpy.bool_ is not a bool subclass); anything else as is."""
+    return bool(v) if isinstance(v, np.bool_) else v
+
+
+# A strict boolean: true or false only (TOML's 1 or a string "yes" is not a flag; numpy's
+# bool is one).
+Flag = Annotated[bool, BeforeValidator(_numpy_bool), Field(strict=True)]
 
 
 def near_hint(value: object, names: list[str], form: str = "'{}'") -> str:
