@@ -65,7 +65,7 @@ OBS_DETECTOR = 1 + 2 * N_ROTORS
 class FaultDistribution:
     """Each episode: no fault with probability none_probability, else one fault of a motor
     drawn from motors, a type from types, onset uniform in onset_s [s], severity uniform in
-    severity (for 'loss', 'intermittent'), stuck speed 0 (for 'stuck')."""
+    severity (for 'loss', 'intermittent'), stuck speed 0 (for 'stuck'); ranges are (min, max)."""
 
     motors: tuple[Annotated[int, bounds(1, N_ROTORS)], ...] = (1, 2, 3, 4)
     types: tuple[FaultType, ...] = ("off",)
@@ -103,8 +103,8 @@ class FaultDistribution:
 @frozen
 class EnvConfig:
     """What the episodes fly: vehicle (preset name or file), path (name or file), faults,
-    sensor noise, wind (mean speed drawn uniformly in wind_speed_m_s [m/s], direction
-    uniform), control_hz (the 1 kHz physics runs 1000 / control_hz ticks per step),
+    sensor noise, wind (mean speed drawn uniformly in wind_speed_m_s [m/s], (min, max);
+    direction uniform), control_hz (the 1 kHz physics runs 1000 / control_hz ticks per step),
     action_mode, observe_detector, duration_s; scheme: the detector and supervisor's
     scheme (what quadftc's own controllers would do: 'spin' or 'aftc')."""
 
