@@ -24,8 +24,10 @@ from quadftc.control.spinning import (
     S_BLOCKS,
     S_VCOS,
     S_VSCALE,
+    _coupling_zeros,
     _unactuated,
     gain_table,
+    hypothesis_vehicle,
     recovery_lines,
     recovery_plan,
     reduced_model,
@@ -77,6 +79,13 @@ def test_relaxed_hover_is_an_equilibrium_of_the_plant(name, lost):
     v = preset(name)
     eq = recovery_plan(v, lost, SpinConfig()).steady
     assert eq.residual < 1e-6 and lost not in eq.rotors
+    _assert_plant_stays(v, eq)
+
+
+def _assert_plant_stays(v, eq):
+    """The full plant put at the relaxed hover eq keeps its rates and height and its axis
+    vertical."""
+    lost = eq.lost
     assert eq.speeds[lost - 1] == 0.0
     x = _state_at(eq)
     eff = np.ones(4)
@@ -233,6 +242,65 @@ def test_uncontrollable_spin_rate_is_where_gyroscopic_terms_cancel():
     A, B = reduced_model(PHYSICAL, 1, 2 * r_star)
     ctrb = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(5)])
     assert np.linalg.matrix_rank(ctrb, tol=1e-6) == 5  # away from r*, controllable
+
+
+@pytest.mark.parametrize("tilt_rate", [4.0, 8.0, 14.0])
+def test_a_tilted_two_rotor_hover_spins_as_fast_as_its_thrust_asks(tilt_rate):
+    """The relaxed hover with |(p, q)| = tilt_rate: an equilibrium of the full plant, and on
+    '+' (I_x = I_y: no yaw term from the body; the pair's yaw torque (d / b) (f_a + f_c)) a
+    spin that is the yaw drag's closed form at the thrust m g / n_z."""
+    eq = relaxed_hover(PHYSICAL, 1, 0.0, tilt_rate=tilt_rate)
+    assert eq.residual < 1e-9
+    assert np.hypot(*eq.rates[:2]) == pytest.approx(tilt_rate, rel=1e-9)
+    _assert_plant_stays(PHYSICAL, eq)
+    mg = PHYSICAL.mass_kg * PHYSICAL.gravity_m_s2
+    nz = abs(eq.spin) / eq.body_rate
+    assert sum(eq.thrusts) == pytest.approx(mg / nz, rel=1e-9)
+    tau = PHYSICAL.drag_torque_coefficient / PHYSICAL.thrust_coefficient * mg / nz
+    kl = PHYSICAL.rotational_drag_n_m_s[2]
+    kq = PHYSICAL.rotational_drag_quadratic_n_m_s2[2]
+    assert abs(eq.spin) == pytest.approx((-kl + np.sqrt(kl * kl + 4 * kq * tau)) / (2 * kq),
+                                         rel=1e-9)
+    assert abs(eq.spin) > abs(spinning_equilibrium(PHYSICAL, 1).spin)
+
+
+def test_tilting_the_two_rotor_hover_barely_moves_its_spin_away_from_r_star():
+    """docs/spinning-flight.md, section 2 (the inertia tail): I_z - (I_x + I_y) / 2 36 %
+    smaller puts r* at 0.989 of `physical`'s steady spin. Tilted 27 degrees (|(p, q)| = 14
+    rad/s, the fastest rotor at 88 % of its top speed on the model, the plan's headroom 90
+    %) the hover spins 8 % faster, but r* = J_tp Om / (I_x - I_z) grows with the rotor speed
+    that thrust needs: 0.970 of the spin."""
+    v = hypothesis_vehicle(PHYSICAL, -0.36)
+    upright, tilted = (relaxed_hover(v, 1, 0.0, tilt_rate=t) for t in (0.0, 14.0))
+    ratios = [max(map(abs, _coupling_zeros(v, 1, eq.net_rotor_speed))) / abs(eq.spin)
+              for eq in (upright, tilted)]
+    assert ratios == pytest.approx([0.9888, 0.9698], abs=1e-4)
+    assert tilted.tilt_deg == pytest.approx(27.4, abs=0.05)
+    assert abs(tilted.spin) / abs(upright.spin) == pytest.approx(1.082, abs=1e-3)
+    nominal = relaxed_hover(PHYSICAL, 1, 0.0, tilt_rate=14.0)
+    assert 1.0 / nominal.thrust_margin == pytest.approx(0.878, abs=1e-3)
+
+
+def test_of_the_two_tilted_hovers_the_lighter_loaded_is_kept():
+    """Each |(p, q)| above the least has two hovers, tilted either way; on STRETCHED (losing
+    motor 1, |(p, q)| = 4 rad/s) their fastest rotors carry 0.823 and 0.842 m g (measured by
+    the solver's eight starts): the 0.823 one is kept. Below the least |(p, q)| (0.109 rad/s
+    there) the residual shows there is none."""
+    eq = relaxed_hover(STRETCHED, 1, 0.0, tilt_rate=4.0)
+    mg = STRETCHED.mass_kg * STRETCHED.gravity_m_s2
+    assert eq.residual < 1e-9
+    assert max(eq.thrusts) / mg == pytest.approx(0.82281, abs=1e-5)
+    least = relaxed_hover(STRETCHED, 1, 0.0)
+    assert np.hypot(*least.rates[:2]) == pytest.approx(0.109, abs=1e-3)
+    assert relaxed_hover(STRETCHED, 1, 0.0, tilt_rate=0.05).residual > 1e-3
+
+
+def test_tilt_rate_is_refused_where_it_has_no_meaning():
+    for kwargs in ({"rho": None, "spin": 20.0}, {"spin": 20.0}, {"tilt_rate": -1.0},
+                   {"tilt_rate": np.nan}, {"tilt_rate": np.inf}):
+        args = {"rho": 0.0, "tilt_rate": 4.0} | kwargs
+        with pytest.raises(ValueError, match="tilt_rate"):
+            relaxed_hover(PHYSICAL, 1, **args)
 
 
 @pytest.mark.parametrize("lost", [1, 2, 3, 4])

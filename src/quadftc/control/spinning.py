@@ -173,10 +173,19 @@ def forward_jacobian(fun, x: np.ndarray) -> np.ndarray:
     return jac
 
 
+TILT_TOL = 1e-9  # balance a tilted relaxed hover is solved to (normalised, as `residual`)
+
+
 def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | None = None,
-                  guess: RelaxedHover | None = None) -> RelaxedHover:
+                  guess: RelaxedHover | None = None,
+                  tilt_rate: float | None = None) -> RelaxedHover:
     """A relaxed hover after losing rotor `lost`, the one with the least (p, q) (none for two
-    rotors whose line passes through the centre of mass):
+    rotors whose line passes through the centre of mass), or with tilt_rate given [rad/s,
+    rho given, spin None] the one whose |(p, q)| is tilt_rate: the full equilibria form a
+    one-parameter family (Mueller & D'Andrea 2016), the axis tilted further from body z the
+    larger |(p, q)|, with more thrust (m g over the axis's vertical share) and so more yaw
+    torque (with I_x != I_y also (I_x - I_y) p q, either sign); below the least |(p, q)|
+    there is none, and `residual` says so:
 
     - rho given, spin None: the full equilibrium with the opposite rotor at rho times the
       pair's mean thrust (rho = 0: two rotors), yaw balanced by the body's yaw drag;
@@ -190,6 +199,9 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
         raise ValueError(f"lost motor must be 1-4, got {lost!r}")
     if rho is None and spin is None:
         raise ValueError("give rho, spin or both")
+    if tilt_rate is not None and (spin is not None or not 0.0 <= tilt_rate < np.inf):
+        raise ValueError(f"tilt_rate needs rho, no spin and a finite value >= 0, got "
+                         f"{tilt_rate!r}")
     vp = v.pack()
     mg = v.mass_kg * v.gravity_m_s2
     free_r = spin is None
@@ -242,15 +254,35 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
     def least_rates(x):
         return x[0] ** 2 + x[1] ** 2
 
+    constraints = [{"type": "eq", "fun": balance,
+                    "jac": lambda x: forward_jacobian(balance, x)},
+                   {"type": "ineq", "fun": nonneg,
+                    "jac": lambda x: forward_jacobian(nonneg, x)}]
+    if tilt_rate is not None:
+        def on_circle(x):
+            return np.array([(x[0] ** 2 + x[1] ** 2 - tilt_rate ** 2) / max(tilt_rate, 1.0)])
+
+        constraints.append({"type": "eq", "fun": on_circle,
+                            "jac": lambda x: forward_jacobian(on_circle, x)})
+    # With tilt_rate, (p, q) starts on its circle in eight directions: the family crosses it
+    # twice, the pair's thrusts told apart the other way round. Kept: the balanced one (to
+    # TILT_TOL) with the lighter fastest rotor, else the best balanced.
+    starts = [x0] if tilt_rate is None else [
+        [tilt_rate * np.cos(t), tilt_rate * np.sin(t), *x0[2:]]
+        for t in np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)]
+    best, best_key = None, (True, np.inf)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = minimize(least_rates, x0, method="SLSQP",
-                       jac=lambda x: forward_jacobian(least_rates, x)[0],
-                       constraints=[{"type": "eq", "fun": balance,
-                                     "jac": lambda x: forward_jacobian(balance, x)},
-                                    {"type": "ineq", "fun": nonneg,
-                                     "jac": lambda x: forward_jacobian(nonneg, x)}],
-                       options={"maxiter": 200, "ftol": 1e-13})
+        for start in starts:
+            res = minimize(least_rates, start, method="SLSQP",
+                           jac=lambda x: forward_jacobian(least_rates, x)[0],
+                           constraints=constraints, options={"maxiter": 200, "ftol": 1e-13})
+            miss = float(np.abs(balance(res.x, 0.0)).max())
+            key = (miss > TILT_TOL, miss if miss > TILT_TOL else float(unpack(res.x)[3].max()))
+            if best is None or key < best_key:
+                best, best_key = res, key
+    assert best is not None  # one start at least
+    res = best
     p, q, r, f = unpack(res.x)
     pair_mean = 0.5 * (f[a - 1] + f[c - 1])
     rho_out = float(f[o] / pair_mean) if free_o and pair_mean > 0 else float(rho or 0.0)
