@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hst
-from vehicles import FAST_MOTORS, LOW_TW, PLUS, RACER, SLOW_SPIN, STRETCHED
+from vehicles import FAST_MOTORS, LEAN, LOW_TW, PLUS, RACER, SLOW_SPIN, STRETCHED
 
 from quadftc import (
     PATH_NAMES,
@@ -944,11 +944,13 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
     from quadftc.plant.vehicle import load_vehicle
 
     cfg = SpinConfig()
-    # small X: r* 0.27 of its steady spin, so the band's |r| reaches the grid's other direction
+    # small X: r* 0.27 of its steady spin, so the band's |r| reaches the grid's other
+    # direction; motor 2 (motor 1's designs there lean 13-53 degrees and are held: no band;
+    # motor 2's spin-up tilt keeps them, `test_no_design_point_leans_far_past_the_steady_hover`)
     small = load_vehicle(str(Path(__file__).parent / "data" / "small_x_low_r_star.toml"))
-    for v in (PHYSICAL, preset("x450"), LOW_TW, small):
-        rs, points, K, _, own = _tables(v, 1, cfg)
-        hy = hypotheses(v, 1, cfg, rs, points, K, own)
+    for v, lost in ((PHYSICAL, 1), (preset("x450"), 1), (LOW_TW, 1), (small, 2)):
+        rs, points, K, _, own = _tables(v, lost, cfg)
+        hy = hypotheses(v, lost, cfg, rs, points, K, own)
         assert (rs[hy.band] * np.sign(rs[-1]) > 0).all()  # only the spin's own direction
         if v is LOW_TW:  # its hypotheses' r* fall between two grid points: no band
             assert not hy.band.any()
@@ -956,7 +958,7 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
         band = np.abs(rs[hy.band])
         two = np.abs(rs[[d.m == 1 for d in points]])
         for g in (-cfg.inertia_error, cfg.inertia_error):
-            r_star = abs(uncontrollable_spin(hypothesis_vehicle(v, g), 1))
+            r_star = abs(uncontrollable_spin(hypothesis_vehicle(v, g), lost))
             # On the x450 the opposite rotor comes in at 1.3 r* (22.6 rad/s): a hypothesis's r*
             # beyond the two-rotor spins (24.9 rad/s for g = -0.3) is left to the three.
             step = abs(rs[1] - rs[0])  # to the grid's resolution
@@ -1586,6 +1588,59 @@ def test_a_heavy_slow_spinning_x_flies_on_with_the_opposite_rotor_off_to_r_on():
         assert not m["crashed"], k
         assert m["max_tilt_deg"] < 55.0, k
         assert m["rmse_post_fault_m"] < 0.33 and m["altitude_loss_m"] < 0.15, k
+
+
+@pytest.mark.parametrize("v", [LEAN, STRETCHED], ids=lambda v: v.name)
+def test_no_design_point_leans_far_past_the_steady_hover(v):
+    """Near r* an asymmetric frame balances roll and pitch only with large transverse rates:
+    its quasi-equilibria lean far from body z (LEAN 48, STRETCHED 55 degrees; their steady
+    hovers 2-4), and the table flew to them at the switch. Those spins take the nearest design
+    leaning at most TILT_SLACK_DEG past the steady hover's, or the tilt the spin-up forces
+    anyway (STRETCHED's rear losses, motor 2 here: 42 degrees)."""
+    from quadftc.control.spinning import TILT_SLACK_DEG, _tables
+
+    for lost in (1, 2):
+        plan = recovery_plan(v, lost, SpinConfig())
+        _, points, _, _, own = _tables(v, lost, SpinConfig())
+        bound = plan.steady.tilt_deg + max(TILT_SLACK_DEG, v.spin_up_tilt(lost))
+        leans = [d.hover.tilt_deg for d in own if d is not None]
+        assert max(leans) > bound + 5.0  # the rule has work to do
+        assert max(p.hover.tilt_deg for p in points) <= bound
+
+
+def test_the_tilt_a_spin_up_forces_keeps_the_designs_leaning_that_far():
+    """STRETCHED's rear loss (motor 2) leaves the centre of mass 2.9 mm outside the rotors
+    left, and the spin-up tilts the body about 42 degrees whatever flies
+    (Vehicle.spin_up_tilt): designs leaning up to that past the steady hover stay (46.3
+    degrees kept, 4.2 steady), those past it go (55)."""
+    from quadftc.control.spinning import TILT_SLACK_DEG, _tables
+
+    cfg = SpinConfig()
+    plan = recovery_plan(STRETCHED, 2, cfg)
+    _, points, _, _, own = _tables(STRETCHED, 2, cfg)
+    kept = max(p.hover.tilt_deg for p in points)
+    forced = plan.steady.tilt_deg + STRETCHED.spin_up_tilt(2)
+    assert plan.steady.tilt_deg + TILT_SLACK_DEG + 20.0 < kept <= forced
+    assert max(d.hover.tilt_deg for d in own if d is not None) > forced + 5.0
+
+
+def test_a_slightly_stretched_x_keeps_level_enough_to_fly_every_loss():
+    """LEAN, the envelope's setting, each motor lost at 22 s on the paper's path, instant
+    switch. Flying to the leaning designs, the switch commanded one rotor of the pair to its
+    top speed and the other to 0 for 0.17 s and every loss was lost (tilts 116-155 degrees),
+    10 m up motors 2 and 4. Now (seeds 1-2): tilts 52-83 degrees, height lost at most 0.19 m,
+    RMSE after 0.49-0.98 m (the body drifts while it spins up)."""
+    from quadftc import load_path
+    from quadftc.studies.envelope import envelope_setting
+
+    scns = [envelope_setting(LEAN, load_path("paper")).with_(faults=(Fault(k, 22.0),),
+                                                            duration=32.0)
+            for k in (1, 2, 3, 4)]
+    for scn, r in zip(scns, simulate_batch(scns), strict=True):
+        m, k = r.metrics, scn.faults[0].motor
+        assert not m["crashed"], k
+        assert m["max_tilt_deg"] < 90.0 and m["altitude_loss_m"] < 0.3, k
+        assert m["rmse_post_fault_m"] < 1.2, k
 
 
 @settings(max_examples=300, deadline=None)

@@ -63,6 +63,8 @@ N_IN = 2  # inputs of the table: thrust differences (the second unused with two 
 N_Z = 4 + N_IN  # z = (p - p_eq, q - q_eq, e1, e2, du1, du2)
 MIN_THRUST_FRACTION = 0.2  # the commanded vertical thrust never falls below 0.2 m g
 GAIN_CAP = 10.0  # gains above GAIN_CAP x their median (near r*) are replaced
+TILT_SLACK_DEG = 10.0  # a design point's axis leans at most this much more than the steady
+# hover's from body z (or the spin-up's forced tilt); by measurement (docs/spinning-flight.md)
 MIN_VERTICAL = 0.5  # thrust tilt compensation stops at 60 deg
 JACOBIAN_STEP = 1e-4  # central differences of the rate model (rad/s; normalised inputs)
 RHO_STEPS = 21  # steady spins tried by recovery_plan for three rotors
@@ -948,6 +950,14 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: Raise | None = None)
         k_u = np.array([abs(K[i, 0, :2] @ _unactuated(chosen[i])[0]) if two[i] else 0.0
                         for i in range(N_GRID)])
         ok &= ~(two & (k_u > GAIN_CAP * np.median(k_u[two])))
+    # Near r* a frame whose pair is not symmetric about the centre of mass balances its
+    # roll and pitch only with large transverse rates: the quasi-equilibrium's axis leans far
+    # from body z (49 degrees at 0.6 rad/s on a stretched X whose steady hover leans 2), and
+    # flying to it commands the pair's whole difference at the switch. No design point leans
+    # more than the steady hover by TILT_SLACK_DEG, or by the tilt the spin-up forces anyway
+    # where the centre of mass is outside the rotors left (Vehicle.spin_up_tilt).
+    lean = plan.steady.tilt_deg + max(TILT_SLACK_DEG, v.spin_up_tilt(lost))
+    ok &= np.array([i in chosen and chosen[i].hover.tilt_deg <= lean for i in range(N_GRID)])
     # A hover the rotors cannot carry is no design point while there is one they can.
     carried = ok & np.array([i in chosen and chosen[i].hover.thrust_margin >= 1.0
                              for i in range(N_GRID)])
