@@ -898,8 +898,10 @@ def gain_table(v: Vehicle, lost: int, cfg: SpinConfig) -> tuple[np.ndarray, list
     next to it (the gain matrix's norm, or on two rotors the gain on the unactuated rate,
     above GAIN_CAP times its median over the table's points of that kind); where the
     quasi-equilibrium has no solution (residual above 1e-6, e.g. an axis tilted past 60
-    degrees); and where it needs a rotor beyond its top speed while other points do not.
-    Below r* the two-rotor gains are capped (`_cap_unactuated`)."""
+    degrees); where its axis leans more than the steady hover's by TILT_SLACK_DEG (or by the
+    spin-up's forced tilt, Vehicle.spin_up_tilt) while other points do not; and where it
+    needs a rotor beyond its top speed while other points do not. Below r* the two-rotor
+    gains are capped (`_cap_unactuated`)."""
     rs, points, K, _ = _gain_tables(v, lost, cfg)
     return rs, points, K
 
@@ -956,8 +958,12 @@ def _tables(v: Vehicle, lost: int, cfg: SpinConfig, raised: Raise | None = None)
     # flying to it commands the pair's whole difference at the switch. No design point leans
     # more than the steady hover by TILT_SLACK_DEG, or by the tilt the spin-up forces anyway
     # where the centre of mass is outside the rotors left (Vehicle.spin_up_tilt).
+    # (As with the rotors' reach below: only while some design qualifies.)
     lean = plan.steady.tilt_deg + max(TILT_SLACK_DEG, v.spin_up_tilt(lost))
-    ok &= np.array([i in chosen and chosen[i].hover.tilt_deg <= lean for i in range(N_GRID)])
+    upright = ok & np.array([i in chosen and chosen[i].hover.tilt_deg <= lean
+                             for i in range(N_GRID)])
+    if upright.any():
+        ok = upright
     # A hover the rotors cannot carry is no design point while there is one they can.
     carried = ok & np.array([i in chosen and chosen[i].hover.thrust_margin >= 1.0
                              for i in range(N_GRID)])
