@@ -945,8 +945,8 @@ def test_the_band_holds_every_hypothesis_r_star_and_the_model_flies_its_own_tabl
 
     cfg = SpinConfig()
     # small X: r* 0.27 of its steady spin, so the band's |r| reaches the grid's other
-    # direction; motor 2 (motor 1's designs there lean 13-53 degrees and are held: no band;
-    # motor 2's spin-up tilt keeps them, `test_no_design_point_leans_far_past_the_steady_hover`)
+    # direction; motor 2 (motor 1's designs there lean 13-53 degrees and are held, so it has
+    # no band; motor 2's loss has a spin-up tilt that keeps them: the lean bound of `_tables`)
     small = load_vehicle(str(Path(__file__).parent / "data" / "small_x_low_r_star.toml"))
     for v, lost in ((PHYSICAL, 1), (preset("x450"), 1), (LOW_TW, 1), (small, 2)):
         rs, points, K, _, own = _tables(v, lost, cfg)

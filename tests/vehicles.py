@@ -66,11 +66,11 @@ FAST_MOTORS = x_vehicle("fast_motors", 0.4066, (0.003449, 0.004252, 0.007458), 0
 # ms motors; a random sweep's draw, rounded): it spins up at about 2.5 rad/s^2 to a steady
 # 30 rad/s on three rotors, so the gain table's step (1.13 rad/s) is wider than r_on's margin
 # over its uncontrollable spin (3.99 against 3.07 rad/s).
+SLOW_SPIN = x_vehicle("slow_spin", 3.9, (0.1176, 0.1249, 0.2236), 0.3294, 8.89e-6, 1.21e-7,
+                      1.07e-4, 0.042, 2123.0)
 # A 1.29 kg X whose front rotors sit 2 % further out (thrust-to-weight 3.6, 46 ms motors, a
 # three-rotor plan with the opposite rotor at 1.2 times the pair's thrust; seed 5's random29 of
 # bench_random_vehicles.py, rounded): near its uncontrollable spin (1.3 rad/s) the
 # quasi-equilibria lean 48 degrees from body z, its steady hover 2.
 LEAN = x_vehicle("lean", 1.29, (0.0303, 0.0378, 0.0662), 0.2368, 1.806e-6, 1.95e-8, 1.14e-5,
                  0.046, 2511.0, stretch=1.02)
-SLOW_SPIN = x_vehicle("slow_spin", 3.9, (0.1176, 0.1249, 0.2236), 0.3294, 8.89e-6, 1.21e-7,
-                      1.07e-4, 0.042, 2123.0)

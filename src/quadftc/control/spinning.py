@@ -272,7 +272,7 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
     starts = [x0] if tilt_rate is None else [
         [tilt_rate * np.cos(t), tilt_rate * np.sin(t), *x0[2:]]
         for t in np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)]
-    best, best_key = None, (True, np.inf)
+    best, best_key, residual = None, None, np.inf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for start in starts:
@@ -281,11 +281,10 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
                            constraints=constraints, options={"maxiter": 200, "ftol": 1e-13})
             miss = float(np.abs(balance(res.x, 0.0)).max())
             key = (miss > TILT_TOL, miss if miss > TILT_TOL else float(unpack(res.x)[3].max()))
-            if best is None or key < best_key:
-                best, best_key = res, key
+            if best_key is None or key < best_key:
+                best, best_key, residual = res, key, miss
     assert best is not None  # one start at least
-    res = best
-    p, q, r, f = unpack(res.x)
+    p, q, r, f = unpack(best.x)
     pair_mean = 0.5 * (f[a - 1] + f[c - 1])
     rho_out = float(f[o] / pair_mean) if free_o and pair_mean > 0 else float(rho or 0.0)
     speeds = np.sqrt(np.maximum(f, 0.0) / v.thrust_coefficients)
@@ -293,8 +292,7 @@ def relaxed_hover(v: Vehicle, lost: int, rho: float | None = 0.0, spin: float | 
     return RelaxedHover(lost, _working(v, lost, rho_out), rho_out,
                         (float(p), float(q), float(r)),
                         tuple(float(x) for x in f), tuple(float(x) for x in speeds),  # type: ignore[arg-type]
-                        _net(v, f), tau_z, v.speed_max_rad_s / float(speeds.max()),
-                        float(np.abs(balance(res.x, 0.0)).max()))
+                        _net(v, f), tau_z, v.speed_max_rad_s / float(speeds.max()), residual)
 
 
 def _two_rotor_guess(v: Vehicle, lost: int) -> tuple[float, float, float]:
